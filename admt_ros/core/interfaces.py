@@ -1,0 +1,204 @@
+"""The three pure interfaces every plant, reference and control law implements.
+
+Nothing here imports rclpy. The generic ROS nodes (``admt_ros.ros``) and the batch
+simulator (``admt_ros.core.sim``) only talk to these interfaces, so a new plant or
+controller plugs into both by subclassing and registering (``admt_ros.core.registry``).
+
+Conventions (see docs/conventions.md):
+
+* SI units everywhere (m, rad, s, N, N·m); REP 103 frames: ``world`` is x forward,
+  y left, z up; planar mechanisms live in the x-z plane (continuum arm) or x-y plane
+  (four-bar, 3PRR platform plane) as documented per model.
+* Time is integer nanoseconds on the wire; ``t = t_ns * 1e-9`` everywhere, so the batch
+  path and the ROS graph feed bit-identical floats to the same functions.
+* The state ``x`` is a flat float64 array private to the model; ``measure`` maps it to
+  the published joint positions/velocities, in the order of ``joint_names``.
+* ``u`` is the effort vector in the order of ``input_names`` (held constant over a
+  control period: zero-order hold).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar, Mapping, Sequence
+
+import numpy as np
+
+from .params import Param, validate
+
+
+class ModelError(RuntimeError):
+    """The model cannot continue (non-finite state, singular configuration...).
+
+    The plant node reports it on diagnostics and stops stepping; it never publishes NaN.
+    """
+
+
+@dataclass
+class MarkerSpec:
+    """A drawing primitive; the plant node turns it into a visualization_msgs/Marker.
+
+    ``kind``: 'line_strip' | 'line_list' | 'sphere_list' | 'points' | 'sphere' | 'cube'
+    | 'cylinder' | 'arrow'. ``points`` is (N, 3) in metres in ``frame``; for single
+    shapes ``points[0]`` is the position (and for 'arrow' the two points are the tail
+    and the head). ``scale`` follows the Marker message convention (line width in x).
+    ``orientation`` is a quaternion (x, y, z, w) for single shapes.
+    """
+
+    ns: str
+    id: int
+    kind: str
+    points: np.ndarray
+    scale: tuple = (0.01, 0.01, 0.01)
+    color: tuple = (0.2, 0.5, 0.9, 1.0)
+    orientation: tuple = (0.0, 0.0, 0.0, 1.0)
+    frame: str = 'world'
+
+
+@dataclass
+class Output:
+    """A task-space output published beside joint_states.
+
+    ``kind`` selects the message: 'point' -> geometry_msgs/PointStamped (values x, y, z);
+    'pose' -> geometry_msgs/PoseStamped (x, y, z, qx, qy, qz, qw);
+    'imu' -> sensor_msgs/Imu (linear_acceleration x, y, z in m/s^2, REP 145);
+    'vector' -> sensor_msgs/JointState used as a stamped named vector (names in
+    ``labels``, values in ``position``).
+    """
+
+    kind: str
+    values: np.ndarray
+    labels: Sequence[str] = ()
+    frame: str = 'world'
+
+
+class Configurable:
+    """Base for anything with a ``PARAMS`` tuple: validated into ``self.params``."""
+
+    PARAMS: ClassVar[tuple[Param, ...]] = ()
+    kind: ClassVar[str] = ''
+
+    def __init__(self, **params):
+        self.params = validate(self.PARAMS, params, where=self.kind or type(self).__name__)
+
+    @classmethod
+    def param_specs(cls) -> tuple[Param, ...]:
+        return cls.PARAMS
+
+
+class JointDynamics:
+    """Fully actuated joint-space dynamics M(q) q'' + h(q, q') = u (+ d).
+
+    Model-based controllers (SMBSC, FL) are given one of these. ``h`` collects
+    Coriolis/centrifugal, damping, spring and gravity terms (the paper's C + G).
+    """
+
+    n: int
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:  # (n, n)
+        raise NotImplementedError
+
+    def bias(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:  # (n,)
+        raise NotImplementedError
+
+    def mass_and_bias(self, q: np.ndarray, qd: np.ndarray):
+        return self.mass_matrix(q), self.bias(q, qd)
+
+
+class PlantModel(Configurable):
+    """A simulated plant. Subclasses set ``kind``, ``PARAMS`` and the methods below."""
+
+    joint_names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] = ()
+    #: reference kind -> 'module:Class' for references specific to this plant
+    REFERENCES: ClassVar[dict] = {}
+    #: parameters multiplied by a controller's ``model_mass_scale`` (model mismatch)
+    MASS_PARAMS: ClassVar[tuple[str, ...]] = ()
+    #: default control period [s] used when a scenario does not set one
+    default_dt: ClassVar[float] = 1e-3
+
+    def initial_state(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def step(self, t: float, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """Advance the state from t to t + dt with the input u held. Returns the new state.
+
+        Raises ModelError if the state cannot be advanced (non-finite, singular).
+        """
+        raise NotImplementedError
+
+    def measure(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(positions, velocities) in the order of joint_names."""
+        raise NotImplementedError
+
+    def applied_effort(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The effort published in joint_states (the input actually applied)."""
+        return np.asarray(u, dtype=float)
+
+    def outputs(self, t: float, x: np.ndarray) -> Mapping[str, Output]:
+        """Task-space outputs, each published on ``<namespace>/<name>``."""
+        return {}
+
+    def markers(self, t: float, x: np.ndarray) -> list[MarkerSpec]:
+        return []
+
+    def diagnostics(self, t: float, x: np.ndarray) -> Mapping[str, float]:
+        """Scalars for diagnostic_msgs (energy, constraint residual, contact mode...)."""
+        return {}
+
+    def joint_dynamics(self) -> JointDynamics | None:
+        """Joint-space dynamics for model-based controllers, or None."""
+        return None
+
+
+@dataclass
+class RefSample:
+    """Reference at one instant: joint positions/velocities/accelerations and task outputs."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    task: Mapping[str, Output] = field(default_factory=dict)
+
+
+class Reference(Configurable):
+    """A reference trajectory in the joints of one plant (joint_names order).
+
+    Constructed as ``RefClass(plant, **params)``: plant-specific references (e.g. the
+    continuum circle via inverse kinematics) use the plant model's geometry.
+    """
+
+    joint_names: tuple[str, ...] = ()
+
+    def __init__(self, plant=None, **params):
+        super().__init__(**params)
+        if plant is not None:
+            self.joint_names = tuple(plant.joint_names)
+
+    def __call__(self, t: float) -> RefSample:
+        raise NotImplementedError
+
+    def check(self, t_end: float) -> None:
+        """Raise ParameterError naming the first unreachable time/value, if any."""
+
+
+class ControlLaw(Configurable):
+    """u = law(t, q, q', reference). Stateful laws reset in ``reset``.
+
+    ``needs_model``: the law is given a :class:`JointDynamics` (its own instance, built
+    from the controller's ``model.*`` parameters, possibly mismatched on purpose).
+    """
+
+    needs_model: ClassVar[bool] = False
+
+    def __init__(self, n: int, model: JointDynamics | None = None, **params):
+        super().__init__(**params)
+        self.n = int(n)
+        self.model = model
+        if self.needs_model and model is None:
+            raise ValueError(f'{self.kind} needs a joint-space model of the plant')
+
+    def reset(self) -> None:
+        pass
+
+    def compute(self, t: float, q: np.ndarray, qd: np.ndarray, ref: RefSample) -> np.ndarray:
+        raise NotImplementedError
