@@ -1,0 +1,72 @@
+"""`admt-ros` command line: run, reproduce, analyze, replay, bag, synth.
+
+Each sub-command lives in its own module exposing ``add_arguments(parser)`` and
+``run(args) -> int``; this file only dispatches (imports are lazy, so ``admt-ros
+reproduce continuum`` never imports rclpy).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = {
+    'run': ('admt_ros.harness_cli', 'run a scenario as a ROS graph (lockstep or realtime)'),
+    'analyze': ('admt_ros.analysis.cli', 'tracking MSE / Sperling / four-bar analysis of a bag'),
+    'replay': ('admt_ros.bag.replay_cli', 'replay a recorded bag onto the ROS graph'),
+    'bag': ('admt_ros.bag.bag_cli', 'bag utilities (info, reindex)'),
+    'synth': ('admt_ros.synthesis.cli', 'mechanism synthesis (four-bar function generation)'),
+}
+REPRODUCE = {
+    'continuum': 'continuum arm, SMBSC vs FL: case studies 1-3 and Table 2',
+    'prr3': '3PRR rehabilitation robot: fuzzy (and SMBSC, FL) tracking with the 20 N load',
+    'fourbar': 'four-bar with clearance and compliant joints: Table 4',
+    'train': 'passenger and freight Sperling indices vs speed and track class',
+}
+
+
+def _module(path):
+    try:
+        return importlib.import_module(path)
+    except ModuleNotFoundError as exc:
+        if exc.name and path.startswith(exc.name):
+            return None
+        raise
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog='admt-ros', description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest='command', required=True)
+    for name, (mod, help_) in COMMANDS.items():
+        m = _module(mod)
+        if m is None:
+            continue
+        p = sub.add_parser(name, help=help_, description=help_)
+        m.add_arguments(p)
+        p.set_defaults(_run=m.run)
+    rp = sub.add_parser('reproduce', help="reproduce a paper's results in batch mode")
+    rsub = rp.add_subparsers(dest='target', required=True)
+    for name, help_ in REPRODUCE.items():
+        m = _module(f'admt_ros.reproduce.{name}')
+        if m is None:
+            continue
+        p = rsub.add_parser(name, help=help_, description=help_)
+        m.add_arguments(p)
+        p.set_defaults(_run=m.run)
+    return ap
+
+
+def main(argv=None) -> int:
+    from .core.params import ParameterError
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except ParameterError as exc:
+        print(f'admt-ros: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""Console-script entry points: one per node (``ros2 run admt_ros <node>``)."""
+from __future__ import annotations
+
+
+def _plant(kind):
+    def main(argv=None):
+        from .plant_node import main as run
+        return run(kind, argv)
+    main.__name__ = f'{kind}_plant'
+    return main
+
+
+def _controller(kind):
+    def main(argv=None):
+        from .controller_node import main as run
+        return run(kind, argv)
+    main.__name__ = f'{kind}_controller'
+    return main
+
+
+continuum_plant = _plant('continuum')
+prr3_plant = _plant('prr3')
+fourbar_plant = _plant('fourbar')
+train_plant = _plant('train')
+
+smbsc_controller = _controller('smbsc')
+fl_controller = _controller('fl')
+fuzzy_controller = _controller('fuzzy')
+
+
+def bag_recorder(argv=None):
+    from .recorder import main
+    return main(argv)
+
+
+def bag_player(argv=None):
+    from .player import main
+    return main(argv)
+
+
+def analysis_node(argv=None):
+    from .analysis_node import main
+    return main(argv)
