@@ -40,7 +40,6 @@ setup(
     maintainer_email='admt-ros@example.com',
     description='Plants, controllers, recording and analysis reproducing five IJADMT papers.',
     license='Apache-2.0',
-    tests_require=['pytest'],
     entry_points={
         'console_scripts': [
             f'{node} = admt_ros.ros.entry:{node}' for node in NODES
