@@ -1,0 +1,190 @@
+"""Pure bag core: rosbag2-style MCAP writer/reader, CDR codec, splitting, damage, reindex."""
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+from admt_ros.bag import msgdefs
+from admt_ros.bag.cdr import CdrError, codec_for
+from admt_ros.bag.reader import BagReader
+from admt_ros.bag.reindex import reindex
+from admt_ros.bag.writer import BagError, BagWriter
+
+JS = 'sensor_msgs/msg/JointState'
+
+
+def _js(k, n=2):
+    return {'header': {'stamp': {'sec': k // 1000, 'nanosec': (k % 1000) * 1_000_000},
+                       'frame_id': ''},
+            'name': [f'j{i}' for i in range(n)], 'position': [0.001 * k + i for i in range(n)],
+            'velocity': [float(k)] * n, 'effort': []}
+
+
+def _write(d, n=500, **kw):
+    c = codec_for(JS)
+    w = BagWriter(d, **kw)
+    w.add_topic('/p/joint_states', JS)
+    w.add_topic('/p/effort_command', JS)
+    sent = []
+    for k in range(n):
+        b = c.encode(_js(k))
+        t = 1_000_000_000 + k * 1_000_000
+        w.write('/p/joint_states', b, t, k * 1_000_000)
+        w.write('/p/effort_command', b[:], t + 1, k * 1_000_000)
+        sent.append(('/p/joint_states', b))
+        sent.append(('/p/effort_command', b))
+    w.close()
+    return sent
+
+
+def test_full_text_is_rosbag2_concatenation():
+    txt = msgdefs.full_text(JS)
+    sep = '=' * 80 + '\n'
+    parts = txt.split('\n' + sep)
+    assert parts[0] == msgdefs.msg_text(JS)
+    assert parts[1].startswith('MSG: std_msgs/Header\n')
+    assert parts[2].startswith('MSG: builtin_interfaces/Time\n')
+    assert len(parts) == 3
+    # each dependency once, even when used twice (Imu has 3 Vector3/Quaternion fields)
+    imu = msgdefs.full_text('sensor_msgs/msg/Imu')
+    assert imu.count('MSG: geometry_msgs/Vector3\n') == 1
+    assert msgdefs.type_hash(JS).startswith('RIHS01_') and len(msgdefs.type_hash(JS)) == 71
+
+
+def test_codec_roundtrip_and_errors():
+    c = codec_for('trajectory_msgs/msg/JointTrajectory')
+    msg = {'header': {'stamp': {'sec': 1, 'nanosec': 2}, 'frame_id': 'w'},
+           'joint_names': ['a', 'b'],
+           'points': [{'positions': [1.0, 2.0], 'velocities': [0.5, 0.25], 'accelerations': [],
+                       'effort': [], 'time_from_start': {'sec': 0, 'nanosec': 0}}]}
+    b = c.encode(msg)
+    m = c.decode(b)
+    assert m.header.stamp.nanosec == 2 and m.joint_names == ['a', 'b']
+    assert np.array_equal(m.points[0].positions, [1.0, 2.0])
+    assert c.encode(m) == b
+    with pytest.raises(CdrError, match='truncated'):
+        c.decode(b[:20])
+
+
+def test_roundtrip_bytes_metadata_and_independent_decoder(tmp_path):
+    d = tmp_path / 'bag'
+    sent = _write(d, 300, compression='zstd', chunk_size=8192)
+    meta = yaml.safe_load((d / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    assert meta['message_count'] == 600 and meta['relative_file_paths'] == ['bag_0.mcap']
+    assert meta['ros_distro'] == 'jazzy'
+    tm = {t['topic_metadata']['name']: t for t in meta['topics_with_message_count']}
+    assert tm['/p/joint_states']['message_count'] == 300
+    md = tm['/p/joint_states']['topic_metadata']
+    assert md['type'] == JS and md['serialization_format'] == 'cdr'
+    assert md['offered_qos_profiles'][0]['reliability'] == 'reliable'
+    assert md['type_description_hash'] == msgdefs.type_hash(JS)
+    assert meta['duration']['nanoseconds'] == 299 * 1_000_000 + 1
+    r = BagReader(d)
+    got = [(m.topic, m.data) for m in r.messages()]
+    assert got == sent and not r.problems
+    # an independent reader (mcap + mcap_ros2) decodes the same file
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(d / 'bag_0.mcap', 'rb') as fh:
+        rd = make_reader(fh, decoder_factories=[DecoderFactory()])
+        assert rd.get_header().profile == 'ros2'
+        n = 0
+        for sc, ch, m, ros in rd.iter_decoded_messages(topics=['/p/joint_states']):
+            assert sc.encoding == 'ros2msg' and ch.message_encoding == 'cdr'
+            assert 'offered_qos_profiles' in ch.metadata and 'topic_type_hash' in ch.metadata
+            assert list(ros.position) == pytest.approx(_js(n)['position'])
+            n += 1
+        assert n == 300
+        assert len(rd.get_summary().chunk_indexes) > 1
+
+
+@pytest.mark.parametrize('compression', ['none', 'lz4'])
+def test_compression_options(tmp_path, compression):
+    d = tmp_path / compression
+    sent = _write(d, 100, compression=compression)
+    assert [(m.topic, m.data) for m in BagReader(d).messages()] == sent
+
+
+def test_split_by_size_and_duration(tmp_path):
+    d = tmp_path / 'size'
+    sent = _write(d, 2000, split_size=40_000, chunk_size=4096)
+    meta = yaml.safe_load((d / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert len(meta['relative_file_paths']) >= 3
+    assert meta['relative_file_paths'][1] == 'size_1.mcap'
+    assert sum(f['message_count'] for f in meta['files']) == 4000
+    assert [(m.topic, m.data) for m in BagReader(d).messages()] == sent
+    d2 = tmp_path / 'dur'
+    _write(d2, 1000, split_duration=0.25)
+    meta = yaml.safe_load((d2 / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert len(meta['files']) == 4
+    assert all(f['duration']['nanoseconds'] < 250_000_000 for f in meta['files'])
+
+
+def test_truncated_file_reads_what_it_can_and_reindexes(tmp_path):
+    d = tmp_path / 'bag'
+    sent = _write(d, 1000, chunk_size=4096)
+    f = d / 'bag_0.mcap'
+    data = f.read_bytes()
+    f.write_bytes(data[:len(data) // 2])
+    (d / 'metadata.yaml').unlink()
+    r = BagReader(d)
+    assert len(r.problems) == 1 and 'bag_0.mcap' in r.problems[0] and 'at byte' in r.problems[0]
+    got = [(m.topic, m.data) for m in r.messages()]
+    assert 0 < len(got) < len(sent) and got == sent[:len(got)]
+    out = reindex(d)
+    assert out['repaired'] == ['bag_0.mcap'] and out['message_count'] == len(got)
+    r2 = BagReader(d)
+    assert not r2.problems and r2.metadata['message_count'] == len(got)
+    assert [(m.topic, m.data) for m in r2.messages()] == got
+    assert (d / 'bag_0.mcap.damaged').exists()
+
+
+def test_corrupt_chunk_and_bad_files(tmp_path):
+    d = tmp_path / 'bag'
+    _write(d, 1000, chunk_size=4096)
+    f = d / 'bag_0.mcap'
+    data = bytearray(f.read_bytes())
+    mid = len(data) // 2
+    data[mid:mid + 16] = b'\xff' * 16
+    data = data[:-200]               # and no footer: forces the scanning path
+    f.write_bytes(bytes(data))
+    r = BagReader(d)
+    assert r.problems and 'bag_0.mcap' in r.problems[0]
+    assert 0 < sum(1 for _ in r.messages()) < 2000
+    junk = tmp_path / 'junk'
+    junk.mkdir()
+    (junk / 'x_0.mcap').write_bytes(b'hello world, not mcap')
+    with pytest.raises(BagError, match='x_0.mcap'):
+        BagReader(junk)
+    (tmp_path / 'empty').mkdir()
+    with pytest.raises(BagError, match='no .mcap'):
+        BagReader(tmp_path / 'empty')
+
+
+def test_missing_topic_lists_topics_and_unknown_type_skipped(tmp_path):
+    d = tmp_path / 'bag'
+    w = BagWriter(d)
+    w.add_topic('/p/joint_states', JS)
+    w.add_topic('/weird', 'nopkg/msg/Nothing')
+    w.write('/p/joint_states', codec_for(JS).encode(_js(0)), 1)
+    w.write('/weird', b'\x00\x01\x00\x00abcd', 2)
+    w.close()
+    r = BagReader(d)
+    with pytest.raises(BagError, match=r"'/nope'.*/p/joint_states.*/weird"):
+        r.require('/nope')
+    out = list(r.decoded())
+    assert [raw.topic for raw, _ in out] == ['/p/joint_states']
+    assert any('unknown message type' in p and '/weird' in p for p in r.problems)
+
+
+def test_writer_refuses_nonempty_dir_and_bad_compression(tmp_path):
+    from admt_ros.core.params import ParameterError
+    d = tmp_path / 'bag'
+    _write(d, 2)
+    with pytest.raises(BagError, match='not empty'):
+        BagWriter(d)
+    with pytest.raises(ParameterError, match="'compression'"):
+        BagWriter(tmp_path / 'b2', compression='gzip')
+    assert os.path.exists(d / 'metadata.yaml')
