@@ -1,0 +1,101 @@
+"""``admt-ros analyze DIR``: offline analysis of a recorded bag (no ROS graph).
+
+Prints a short summary, writes ``--json`` / ``--markdown`` reports and ``--plots`` PNGs.
+Damaged bags are analysed as far as they can be read; problems are listed, never a
+traceback. Exit status: 0 ok, 1 nothing analysable / missing requested topic, 2 bad args.
+
+Per-plant sections: append an ``Analyzer`` to ``ANALYZERS`` (see analysis/report.py), e.g.::
+
+    from admt_ros.analysis.cli import ANALYZERS, Analyzer
+    ANALYZERS.append(Analyzer('fourbar', r'^/fourbar/', my_func))
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from .report import ANALYZERS, Analyzer, Options, build_report, to_json, to_markdown  # noqa: F401
+
+# modules that register per-plant analyzers on import (missing ones are ignored)
+ANALYZER_MODULES = ['admt_ros.analysis.nonlinear']
+
+
+def _load_plugins():
+    import importlib
+    for m in ANALYZER_MODULES:
+        try:
+            importlib.import_module(m)
+        except ImportError:
+            pass
+
+
+def add_arguments(p):
+    p.add_argument('bag', help='bag directory (with or without metadata.yaml) or .mcap file')
+    p.add_argument('--json', metavar='PATH', help='write the JSON report here')
+    p.add_argument('--markdown', metavar='PATH', help='write a Markdown report here')
+    p.add_argument('--plots', metavar='DIR', help='write PNG plots into this directory')
+    p.add_argument('--topic', action='append', default=[], metavar='TOPIC',
+                   help='restrict to these topics (repeatable); a missing one is an error')
+    p.add_argument('--sperling-topic', action='append', default=[], metavar='TOPIC',
+                   help='acceleration topics for Sperling (default: all Imu / named channels)')
+    p.add_argument('--sperling-method', choices=['spectral', 'psd'], default='spectral')
+    p.add_argument('--window', type=float, default=5.0, metavar='S',
+                   help='Sperling window length in s (0: whole record only; default 5)')
+    p.add_argument('--band', type=float, nargs=2, default=(0.5, 30.0), metavar=('LO', 'HI'))
+    p.add_argument('--quiet', action='store_true')
+
+
+def analyze(bag, opt: Options | None = None, topics=None):
+    """(report dict, SeriesStore) for a bag path; raises BagError only if unreadable."""
+    from ..bag.reader import BagReader
+    from .tracking import SeriesStore
+    _load_plugins()
+    r = BagReader(bag)
+    want = list(topics or [])
+    for t in want + list((opt.sperling_topics if opt else ()) or ()):
+        r.require(t)
+    store = SeriesStore.from_reader(r, topics=want or None)
+    rep = build_report(store, opt, bag=str(bag), problems=r.problems)
+    return rep, store
+
+
+def run(args) -> int:
+    from ..bag.writer import BagError
+    opt = Options(sperling_topics=tuple(args.sperling_topic), sperling_method=args.sperling_method,
+                  sperling_window_s=args.window, band=tuple(args.band))
+    try:
+        rep, store = analyze(args.bag, opt, args.topic)
+    except BagError as exc:
+        print(f'admt-ros analyze: error: {exc}', file=sys.stderr)
+        return 1
+    for p in rep['problems']:
+        print(f'admt-ros analyze: warning: {p}', file=sys.stderr)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(to_json(rep))
+    if args.markdown:
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(to_markdown(rep))
+    if args.plots:
+        from .plots import make_plots
+        files = make_plots(store, rep, args.plots, opt)
+        if not args.quiet:
+            print(f'{len(files)} plots in {args.plots}')
+    if not args.quiet:
+        for e in rep['tracking']:
+            print(f'tracking {e["topic"]} [{e["signal"]}]: mse={e["mse"]:.4g} rms={e["rms"]:.4g} '
+                  f'max_abs={e["max_abs"]:.4g}')
+        for e in rep['sperling']:
+            print(f'sperling {e["topic"]} {e["axis"]}: Wz quality={e["ride_quality"]:.3f} '
+                  f'({e["quality_label"]}), comfort={e["ride_comfort"]:.3f} ({e["comfort_label"]})')
+        for a in ANALYZERS:
+            if a.name in rep:
+                print(f'{a.name}: section written')
+    nothing = not (rep['tracking'] or rep['sperling'] or rep['effort'] or
+                   any(a.name in rep for a in ANALYZERS))
+    if nothing:
+        print('admt-ros analyze: nothing to analyse (no state/reference pairs, efforts or '
+              'acceleration topics); topics: ' + ', '.join(sorted(store.series) or ['(none)']),
+              file=sys.stderr)
+        return 1
+    return 0
