@@ -285,3 +285,34 @@ def analyze_fourbar_bag(joint_states: Mapping | None = None, contact: Mapping | 
             out['max_crank_moment_nm'] = float(np.max(np.abs(np.asarray(eff, float))))
         out['duration_s'] = float(t[-1] - t[0]) if t.size else 0.0
     return out
+
+
+# ----------------------------------------------------------------------------- admt-ros analyze
+def _bag_section(store, topics, options=None):
+    """Analyzer for ``admt-ros analyze``: the four-bar section from the plant's topics."""
+    def find(suffix):
+        for name in topics:
+            if name.endswith(suffix):
+                return store.series.get(name)
+        return None
+    js, ct, cl = find('/joint_states'), find('/contact'), find('/clearance')
+    if js is None and ct is None:
+        return None
+    kw = {}
+    if js is not None and len(js):
+        kw['joint_states'] = {'t': js.t, 'position': js.array('position'), 'velocity': js.array('velocity'),
+                              'effort': js.array('effort')}
+    if ct is not None and len(ct):
+        kw['contact'] = {'t': ct.t, 'values': ct.array('position'), 'labels': ct.labels}
+    if cl is not None and len(cl):
+        kw['clearance'] = {'t': cl.t, 'values': cl.array('position'), 'labels': cl.labels}
+    if not kw:
+        return None
+    return analyze_fourbar_bag(**kw)
+
+
+try:  # register with the analysis CLI (pure: report.py imports no rclpy)
+    from .report import register as _register
+    _register('fourbar', r'^/fourbar/')(_bag_section)
+except ImportError:  # pragma: no cover
+    pass
