@@ -10,7 +10,7 @@ The same list drives
 
 Params files use the ROS 2 layout::
 
-    continuum_plant:            # node name, or /** for every node
+    /**/continuum_plant:        # node name in any namespace, or /** for every node
       ros__parameters:
         mass: [0.2, 0.15, 0.15, 0.1]
 
@@ -200,7 +200,8 @@ def load_params_yaml(path: str | Path, node_name: str | None = None) -> dict:
     for key, section in data.items():
         if not isinstance(section, Mapping) or 'ros__parameters' not in section:
             raise ParameterError('params_file', f'{path}: section {key!r} has no ros__parameters')
-        name = str(key).lstrip('/')
+        # keys: 'node', '/ns/node', '/**/node' (any namespace) or '/**' (every node)
+        name = str(key).strip('/').split('/')[-1]
         if node_name is None or name in ('**', node_name):
             out.update(flatten(section['ros__parameters'] or {}))
     return out

@@ -37,6 +37,8 @@ from . import registry
 from .params import ParameterError, load_params_yaml, merge_params
 
 TIME_MODES = ('lockstep', 'realtime')
+# controller-node parameters that are not the law's own
+CONTROLLER_NODE_KEYS = ('plant', 'reference', 'model_mass_scale')
 
 
 def config_dir() -> Path:
@@ -207,6 +209,8 @@ def split_controller_params(params: dict) -> tuple[dict, dict, float]:
             model[k[6:]] = v
         elif k == 'model_mass_scale':
             scale = float(v)
+        elif k in CONTROLLER_NODE_KEYS or k.startswith('reference.'):
+            continue  # node-level: which plant, which reference (handled by the caller)
         else:
             law[k] = v
     return law, model, scale

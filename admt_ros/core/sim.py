@@ -44,7 +44,7 @@ class SimResult:
     q: np.ndarray
     qd: np.ndarray
     u: np.ndarray                    # command computed at t_k (applied over [t_k, t_k+1))
-    effort: np.ndarray               # plant.applied_effort at t_k
+    effort: np.ndarray               # plant.applied_effort(t_k, x_k, u_{k-1}): what joint_states carries
     joint_names: tuple
     input_names: tuple
     q_ref: np.ndarray | None = None
@@ -88,6 +88,7 @@ def simulate(plant: PlantModel, controller: ControlLaw | None = None,
     rtask: dict = {}
     diags: dict = {}
     zero_u = np.zeros(nu)
+    u_prev = zero_u
     if controller is not None:
         controller.reset()
     error = None
@@ -107,9 +108,10 @@ def simulate(plant: PlantModel, controller: ControlLaw | None = None,
             if record_outputs:
                 for name, o in ref.task.items():
                     rtask.setdefault(name, np.empty((N, len(o.values))))[k] = o.values
+        E[k] = plant.applied_effort(t, x, u_prev)
         u = controller.compute(t, q, qd, ref) if controller is not None else zero_u
         U[k] = u
-        E[k] = plant.applied_effort(t, x, u)
+        u_prev = u
         if record_outputs:
             for name, o in plant.outputs(t, x).items():
                 outs.setdefault(name, np.empty((N, len(o.values))))[k] = o.values

@@ -1,0 +1,63 @@
+"""Sliding-mode back-stepping control (continuum paper, Eqs. 5-21).
+
+sigma_1 = q - q_d,  alpha_1 = -k1 sigma_1 + q_d',  sigma_2 = q' - alpha_1       (Eqs. 5, 8)
+f = I^-1 (-C - G) + k1 (sigma_2 + alpha_1 - q_d') - q_d''                       (Eq. 12)
+u = g^-1 { -f - k2 sigma_2 - sigma_1 - ||g|| w(sigma_2) },  g = I^-1            (Eq. 14)
+
+with the switching term w = dbar sign(sigma_2) (Eq. 14) or, by default, the continuous
+w = dbar^2 sigma_2 / (dbar ||sigma_2|| + Gamma(t)),  Gamma(t) = 1 / (1 + t^n)   (Eqs. 20-21).
+||g|| is the spectral norm of I^-1 (= 1 / lambda_min(I)), the norm the Lyapunov
+argument of Eq. 19 needs (sigma^T g d <= ||sigma|| ||g|| ||d||).
+Since sigma_2 + alpha_1 - q_d' = q' - q_d', the law expands to
+u = h - I (k1 e' - q_d'' + k2 sigma_2 + sigma_1 + ||g|| w),  h = C + G,  e = q - q_d.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.interfaces import ControlLaw
+from ..core.params import Param
+
+SWITCHING = ('continuous', 'sign', 'unit_vector')
+
+
+class SMBSC(ControlLaw):
+    kind = 'smbsc'
+    needs_model = True
+    PARAMS = (
+        Param('k1', 20.0, 'first sliding-surface gain k1 (Eq. 8)', '1/s', 'float', min=0.0, exclusive_min=True),
+        Param('k2', 20.0, 'second sliding-surface gain k2 (Eq. 14)', '1/s', 'float', min=0.0, exclusive_min=True),
+        Param('d_bar', 2.0, 'disturbance bound dbar >= ||d|| (Eqs. 14, 20)', 'N, N m', 'float', min=0.0),
+        Param('gamma_exponent', 2.0, 'n in Gamma(t) = 1/(1 + t^n) (Eq. 21, n >= 2)', '', 'float', min=2.0),
+        Param('switching', 'continuous', "switching term: Eq. 20 'continuous', Eq. 14 elementwise 'sign', "
+              "or the paper's sigma/||sigma|| 'unit_vector'", '', 'str', choices=SWITCHING),
+    )
+
+    def __init__(self, n, model=None, **params):
+        super().__init__(n, model, **params)
+        p = self.params
+        self.k1, self.k2, self.dbar = p['k1'], p['k2'], p['d_bar']
+        self.gexp = p['gamma_exponent']
+        self.mode = p['switching']
+
+    def switching_term(self, t, s2):
+        d = self.dbar
+        if d == 0.0:
+            return np.zeros_like(s2)
+        if self.mode == 'continuous':
+            gamma = 1.0 / (1.0 + t ** self.gexp)
+            return d * d * s2 / (d * np.sqrt(s2 @ s2) + gamma)
+        if self.mode == 'sign':
+            return d * np.sign(s2)
+        nrm = np.sqrt(s2 @ s2)
+        return d * s2 / nrm if nrm > 0.0 else np.zeros_like(s2)
+
+    def compute(self, t, q, qd, ref):
+        M, h = self.model.mass_and_bias(q, qd)
+        e = q - ref.q
+        ed = qd - ref.qd
+        s1 = e
+        s2 = qd - (-self.k1 * s1 + ref.qd)
+        gnorm = 1.0 / np.linalg.eigvalsh(M)[0]
+        v = self.k1 * ed - ref.qdd + self.k2 * s2 + s1 + gnorm * self.switching_term(t, s2)
+        return h - M @ v

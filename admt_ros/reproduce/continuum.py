@@ -1,0 +1,199 @@
+"""`admt-ros reproduce continuum`: case studies 1-3 of the continuum paper, SMBSC vs FL.
+
+Every case is a scenario in config/scenarios/ (continuum_<case>_<controller>.yaml), run
+here in batch mode through the same objects the ROS graph uses.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..core import scenario as scn
+from ..core.sim import simulate
+
+CASES = ('point_to_point', 'disturbance', 'circle')
+CONTROLLERS = ('smbsc', 'fl')
+PAPER = {  # Table 2 and the text of section 5
+    ('circle', 'smbsc'): {'ee_mse_m2': 0.004, 'settling_time_s': '< 0.5'},
+    ('circle', 'fl'): {'ee_mse_m2': 0.245},
+}
+PAPER_INITIAL_EE = (1.276, 0.915)
+SETTLE_TOL = 1e-3
+
+
+def settling_time(t, err, tol=SETTLE_TOL):
+    """Time after which every state error stays below tol (inf if it never does)."""
+    bad = np.flatnonzero(np.max(np.abs(err), axis=1) >= tol)
+    if bad.size == 0:
+        return float(t[0])
+    if bad[-1] + 1 >= len(t):
+        return float('inf')
+    return float(t[bad[-1] + 1])
+
+
+def metrics(case, controller, res, plant):
+    """The JSON entry of one run (keys documented in the README)."""
+    err = res.q - res.q_ref
+    ee = res.outputs['end_effector'][:, [0, 2]]
+    ee_ref = res.ref_task['end_effector_reference'][:, [0, 2]]
+    out = {
+        'case': case, 'controller': controller,
+        'ee_mse_m2': float(np.mean(np.sum((ee - ee_ref) ** 2, axis=1))),
+        'joint_mse': [float(v) for v in np.mean(err ** 2, axis=0)],
+        'settling_time_s': settling_time(res.t, err),
+        'peak_abs_input': float(np.max(np.abs(res.u))),
+        'input_total_variation': float(np.sum(np.abs(np.diff(res.u, axis=0)))),
+        'duration_s': float(res.t[-1]), 'dt_s': float(res.t[1] - res.t[0]),
+        'error': res.error,
+    }
+    if case == 'disturbance':
+        t0 = plant.params['disturbance_start']
+        out['max_state_error_after_disturbance'] = float(np.max(np.abs(err[res.t >= t0])))
+    if case == 'circle':
+        x, z, _ = plant.end_effector(res.q[0])
+        out['initial_ee'] = [float(x), float(z)]
+    return out
+
+
+def run_case(case, controller, duration=None, dt=None, switching=None):
+    s = scn.load(f'continuum_{case}_{controller}')
+    if switching is not None:
+        s.controller.params['switching'] = switching
+    plant, ctrl, ref = scn.build(s)
+    res = simulate(plant, ctrl, ref, duration=duration or s.duration, dt=dt or s.dt)
+    return res, plant
+
+
+def reproduce(duration=None, dt=None, progress=True):
+    runs = []
+    results = {}
+    items = [(c, k, None) for c in CASES for k in CONTROLLERS] + [('circle', 'smbsc', 'sign')]
+    bar = _bar(len(items), progress)
+    for case, ctrl, sw in items:
+        res, plant = run_case(case, ctrl, duration, dt, sw)
+        m = metrics(case, ctrl if sw is None else f'{ctrl}_{sw}', res, plant)
+        if sw is None:
+            runs.append(m)
+        else:
+            m['variant'] = 'sign() switching (Eq. 14) instead of Eq. 20'
+            runs.append(m)
+        results[(case, m['controller'])] = (res, plant)
+        bar.update(1)
+    bar.close()
+    return runs, results
+
+
+def _bar(total, enabled):
+    try:
+        from tqdm import tqdm
+        return tqdm(total=total, disable=not enabled, desc='continuum cases', file=sys.stderr)
+    except ImportError:  # pragma: no cover
+        class _B:
+            def update(self, n): pass
+            def close(self): pass
+        return _B()
+
+
+def table(runs) -> str:
+    rows = ['| case | controller | EE MSE [m²] (paper) | settling [s] | peak abs(u) | input TV | max err after dist. |',
+            '|---|---|---|---|---|---|---|']
+    for r in runs:
+        paper = PAPER.get((r['case'], r['controller']), {})
+        pm = f" ({paper['ee_mse_m2']})" if 'ee_mse_m2' in paper else ''
+        dist = f"{r['max_state_error_after_disturbance']:.3g}" if 'max_state_error_after_disturbance' in r else ''
+        rows.append(f"| {r['case']} | {r['controller']} | {r['ee_mse_m2']:.4g}{pm} | {r['settling_time_s']:.3f} | "
+                    f"{r['peak_abs_input']:.4g} | {r['input_total_variation']:.4g} | {dist} |")
+    return '\n'.join(rows)
+
+
+def plots(results, outdir):
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for case in CASES:
+        pair = [(k, results[(case, k)]) for k in CONTROLLERS if (case, k) in results]
+        if not pair:
+            continue
+        res0, plant = pair[0][1]
+        names = res0.joint_names
+        fig, axes = plt.subplots(4, 2, figsize=(11, 10), sharex=True)
+        for j, ax in enumerate(axes.T.ravel()):
+            ax.plot(res0.t, res0.q_ref[:, j], 'k--', lw=1, label='reference')
+            for k, (res, _) in pair:
+                ax.plot(res.t, res.q[:, j], lw=1.2, label=k.upper())
+            ax.set_ylabel(names[j])
+            ax.grid(alpha=.3)
+        axes[0, 0].legend(fontsize=8)
+        for ax in axes[-1]:
+            ax.set_xlabel('t [s]')
+        fig.suptitle(f'continuum {case}: states vs references')
+        fig.tight_layout()
+        p = outdir / f'continuum_{case}_states.png'
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        written.append(p)
+        fig, ax = plt.subplots(figsize=(6, 6))
+        ref = res0.ref_task['end_effector_reference']
+        ax.plot(ref[:, 0], ref[:, 2], 'k--', lw=1, label='reference')
+        for k, (res, pl) in pair:
+            ee = res.outputs['end_effector']
+            ax.plot(ee[:, 0], ee[:, 2], lw=1.2, label=k.upper())
+        pts = plant.positions(res0.q[0])
+        ax.plot(pts[:, 0], pts[:, 2], 'o-', color='gray', alpha=.6, label='arm at t=0')
+        ax.set_xlabel('x [m]')
+        ax.set_ylabel('z [m]')
+        ax.axis('equal')
+        ax.grid(alpha=.3)
+        ax.legend(fontsize=8)
+        ax.set_title(f'continuum {case}: end-effector path')
+        fig.tight_layout()
+        p = outdir / f'continuum_{case}_ee_path.png'
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        written.append(p)
+        fig, axes = plt.subplots(len(pair), 1, figsize=(9, 3.2 * len(pair)), sharex=True, squeeze=False)
+        for ax, (k, (res, _)) in zip(axes[:, 0], pair):
+            ax.plot(res.t, res.u, lw=.8)
+            ax.set_ylabel(f'{k.upper()} input [N, N m]')
+            ax.grid(alpha=.3)
+            lim = np.percentile(np.abs(res.u), 99.5) * 1.5 + 1e-9
+            ax.set_ylim(-lim, lim)
+        axes[-1, 0].set_xlabel('t [s]')
+        axes[0, 0].legend(res0.input_names, fontsize=7, ncol=4)
+        fig.tight_layout()
+        p = outdir / f'continuum_{case}_inputs.png'
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        written.append(p)
+    return written
+
+
+def add_arguments(p):
+    p.add_argument('--json', metavar='PATH', help='write the results as JSON ({"cases": [...]})')
+    p.add_argument('--plots', metavar='DIR', help='write PNG plots (states, end-effector path, inputs)')
+    p.add_argument('--duration', type=float, help='override the scenario duration [s]')
+    p.add_argument('--dt', type=float, help='override the control period [s]')
+    p.add_argument('--no-progress', action='store_true', help='no progress bar')
+
+
+def run(args) -> int:
+    runs, results = reproduce(args.duration, args.dt, progress=not args.no_progress)
+    print(table(runs))
+    circle = next(r for r in runs if r['case'] == 'circle' and r['controller'] == 'smbsc')
+    print(f"\ninitial end effector at Eq. 32: ({circle['initial_ee'][0]:.4f}, {circle['initial_ee'][1]:.4f}) m; "
+          f"paper: {PAPER_INITIAL_EE}")
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps({'cases': runs, 'paper': {f'{k[0]}/{k[1]}': v for k, v in PAPER.items()},
+                                               'paper_initial_ee': PAPER_INITIAL_EE}, indent=2))
+        print(f'wrote {args.json}')
+    if args.plots:
+        for p in plots(results, args.plots):
+            print(f'wrote {p}')
+    return 0

@@ -1,0 +1,107 @@
+"""Shared node plumbing: parameters from Param specs, one-line errors, the spin loop."""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.parameter import Parameter
+
+from ..core.params import Param, ParameterError
+
+_ARRAY_TYPES = {'float_array': Parameter.Type.DOUBLE_ARRAY, 'int_array': Parameter.Type.INTEGER_ARRAY,
+                'str_array': Parameter.Type.STRING_ARRAY}
+
+
+def descriptor(p: Param) -> ParameterDescriptor:
+    units = f' [{p.units}]' if p.units else ''
+    # dynamic typing: a wrongly typed value reaches our validator, which names the
+    # parameter and the allowed values in one line (rclpy's own type error does not)
+    return ParameterDescriptor(name=p.name, description=f'{p.description}{units}',
+                               additional_constraints=p.allowed(), read_only=p.read_only,
+                               dynamic_typing=True)
+
+
+def declare(node, specs, prefix: str = '') -> dict:
+    """Declare every Param (with descriptor) and return the raw values by Param name."""
+    raw = {}
+    for p in specs:
+        name = prefix + p.name
+        default = p.default
+        if isinstance(default, (list, tuple)) and len(default) == 0:
+            default = _ARRAY_TYPES.get(p.type, Parameter.Type.STRING_ARRAY)
+        elif isinstance(default, tuple):
+            default = list(default)
+        node.declare_parameter(name, default, descriptor(p))
+        v = node.get_parameter(name).value
+        raw[p.name] = p.default if v is None else (v.tolist() if hasattr(v, 'tolist') else v)
+    return raw
+
+
+def overrides_with_prefix(node, prefix: str) -> dict:
+    """Parameter overrides given to the node (params file / -p) under a prefix."""
+    out = {}
+    for name, param in node._parameter_overrides.items():  # noqa: SLF001 (rclpy keeps them here)
+        if name.startswith(prefix):
+            v = param.value
+            out[name[len(prefix):]] = v.tolist() if hasattr(v, 'tolist') else v
+    return out
+
+
+def fail(node_name: str, exc: Exception) -> int:
+    print(f'{node_name}: error: {exc}', file=sys.stderr, flush=True)
+    return 2
+
+
+class Throttle:
+    """Log at most once per ``period`` seconds of wall time."""
+
+    def __init__(self, period=2.0):
+        self.period = period
+        self.last = -1e18
+
+    def __call__(self) -> bool:
+        now = time.monotonic()
+        if now - self.last >= self.period:
+            self.last = now
+            return True
+        return False
+
+
+def run_node(make_node, name: str, argv=None) -> int:
+    """Console-script main: init, build (ParameterError -> one line, exit 2), spin to the end."""
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+
+    args = sys.argv if argv is None else [sys.argv[0]] + list(argv)
+    rclpy.init(args=args)
+    stop = {'flag': False}
+
+    def _term(signum, frame):  # SIGTERM: finish like SIGINT
+        stop['flag'] = True
+    signal.signal(signal.SIGTERM, _term)
+    try:
+        try:
+            node = make_node()
+        except ParameterError as exc:
+            return fail(name, exc)
+        ex = EventsExecutor()
+        ex.add_node(node)
+        rc = 0
+        try:
+            while rclpy.ok() and not stop['flag'] and not getattr(node, 'finished', False):
+                ex.spin_once(timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        close = getattr(node, 'close', None)
+        if close is not None:
+            close()
+        rc = getattr(node, 'exit_code', 0)
+        ex.shutdown()
+        node.destroy_node()
+        return rc
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()

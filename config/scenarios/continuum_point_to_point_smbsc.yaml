@@ -1,0 +1,16 @@
+scenario: continuum_point_to_point_smbsc
+description: Continuum case study 1 (point-to-point, p_i -> p_f), SMBSC.
+namespace: /continuum
+plant:
+  kind: continuum
+  params_file: continuum.yaml
+  params:
+    initial_position: [0.3, 0.25, 0.2, 0.15, 0.15, 0.1, 0.05, 0.05]
+controller:
+  kind: smbsc
+  params_file: smbsc.yaml
+reference:
+  kind: point_to_point
+  params:
+    target: [0.4, 0.35, 0.3, 0.25, 0.25, 0.2, 0.1, 0.1]
+time: {mode: lockstep, dt: 0.0001, duration: 10.0}
