@@ -1,0 +1,316 @@
+"""``bag_recorder`` node: record topics into a rosbag2-style MCAP bag (admt_ros.bag.writer).
+
+* Raw subscriptions (``raw=True``): the recorded payload is the CDR the wire carried, never
+  a re-serialisation.
+* ``topics`` empty: record every topic discovered (re-checked every ``discovery_period``);
+  with a list: wait until all listed topics are on the graph (or ``discovery_timeout``
+  passed), then subscribe to all of them at once, so a lockstep plant that waits for this
+  node's joint_states subscription does not start before every topic is recorded.
+* log_time = receive time (wall clock, ns since epoch, as rosbag2); publish_time = the
+  message's header stamp (sim time) for types whose first field is a std_msgs/Header or a
+  builtin_interfaces/Time (/clock), else the publisher's source timestamp.
+* Callbacks only enqueue; a writer thread writes. A queue above ``max_queue`` drops and
+  counts (``dropped``), and so do publication sequence gaps seen in the message info.
+* ``close()`` finishes the file and writes metadata.yaml; ``main`` does it on
+  SIGINT/SIGTERM and prints a summary.
+"""
+from __future__ import annotations
+
+import collections
+import re
+import sys
+import threading
+import time
+from pathlib import Path
+
+from rclpy.node import Node
+
+from ..bag import msgdefs
+from ..bag.writer import BagError, BagWriter, default_qos
+from ..core.params import Param, validate
+from .node_util import declare
+
+PARAMS = (
+    Param('output', '', 'bag directory to create (empty: bag_<UTC date-time> in the cwd)', '', 'str'),
+    Param('topics', [], 'topics to record (empty: every topic discovered)', '', 'str_array'),
+    Param('exclude', '', 'regex of topics not to record (with topics empty)', '', 'str'),
+    Param('compression', 'none', 'MCAP chunk compression', '', 'str', choices=('none', 'zstd', 'lz4')),
+    Param('chunk_size', 262144, 'bytes per MCAP chunk', 'B', 'int', min=1024),
+    Param('flush_period', 0.5, 'close the open chunk at least this often (crash safety)', 's', 'float', min=0.0),
+    Param('split_size', 0, 'start a new .mcap file beyond this size (0: never)', 'B', 'int', min=0),
+    Param('split_duration', 0.0, 'start a new .mcap file after this much recorded time (0: never)', 's', 'float', min=0.0),
+    Param('discovery_period', 0.1, 'how often the graph is checked for new topics', 's', 'float', min=0.01),
+    Param('discovery_timeout', 5.0, 'with a topic list: subscribe to what exists after this long', 's', 'float', min=0.0),
+    Param('max_queue', 100000, 'messages waiting for the writer before new ones are dropped', '', 'int', min=1),
+    Param('depth', 100, 'subscription queue depth (reliable, keep-last)', '', 'int', min=1),
+)
+
+
+def declare_params(node, specs):
+    """node_util.declare, except that empty-list defaults are declared as typed arrays
+    without dynamic typing (rclpy refuses a type plus dynamic_typing=True)."""
+    from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.parameter import Parameter
+    arr = {'str_array': Parameter.Type.STRING_ARRAY, 'float_array': Parameter.Type.DOUBLE_ARRAY,
+           'int_array': Parameter.Type.INTEGER_ARRAY}
+    plain = [p for p in specs if not (p.type in arr and not p.default)]
+    raw = declare(node, plain)
+    for p in specs:
+        if p in plain:
+            continue
+        node.declare_parameter(p.name, arr[p.type], ParameterDescriptor(name=p.name, description=p.description))
+        try:
+            v = node.get_parameter(p.name).value
+        except Exception:                 # noqa: BLE001 - declared without a value
+            v = None
+        raw[p.name] = list(v) if v is not None else []
+    return raw
+
+
+def _stamp_kind(type_name: str) -> str:
+    """'header' / 'time' when the first field carries the message's time, else ''."""
+    try:
+        for line in msgdefs.msg_text(type_name).splitlines():
+            line = line.split('#', 1)[0].strip()
+            if not line:
+                continue
+            t = line.split()[0]
+            if t in ('std_msgs/Header', 'Header'):
+                return 'header'
+            if t in ('builtin_interfaces/Time',):
+                return 'time'
+            return ''
+    except (msgdefs.DefinitionNotFound, OSError):
+        return ''
+    return ''
+
+
+def _qos_dicts(infos, depth):
+    out = []
+    for i in infos:
+        q = i.qos_profile
+        d = default_qos(q.depth or depth,
+                        'reliable' if int(q.reliability) == 1 else 'best_effort' if int(q.reliability) == 2 else 'system_default',
+                        'transient_local' if int(q.durability) == 1 else 'volatile' if int(q.durability) == 2 else 'system_default')
+        d['history'] = 'keep_last' if int(q.history) == 1 else 'keep_all' if int(q.history) == 2 else 'system_default'
+        out.append(d)
+    return out or [default_qos(depth)]
+
+
+class BagRecorder(Node):
+    def __init__(self, output=None, topics=None, node_name: str = 'bag_recorder', **node_kw):
+        super().__init__(node_name, **node_kw)
+        cfg = validate(PARAMS, declare_params(self, PARAMS), where=node_name)
+        if output is not None:
+            cfg['output'] = str(output)
+        if topics is not None:
+            cfg['topics'] = list(topics)
+        if not cfg['output']:
+            cfg['output'] = time.strftime('bag_%Y_%m_%d-%H_%M_%S', time.gmtime())
+        self.cfg = cfg
+        self.output = Path(cfg['output'])
+        try:
+            self.writer = BagWriter(self.output, compression=cfg['compression'], chunk_size=cfg['chunk_size'],
+                                    flush_period=cfg['flush_period'], split_size=cfg['split_size'],
+                                    split_duration=cfg['split_duration'])
+        except (BagError, OSError) as exc:
+            from ..core.params import ParameterError
+            raise ParameterError('output', str(exc)) from None
+        self.wanted = [t if t.startswith('/') else '/' + t for t in cfg['topics']]
+        self._exclude = re.compile(cfg['exclude']) if cfg['exclude'] else None
+        self.subs = {}
+        self.counts = collections.Counter()
+        self.dropped = collections.Counter()      # queue overflow / write failures
+        self.lost = collections.Counter()         # DDS 'message lost' events (total per topic)
+        self._seq = {}
+        self._stamp = {}
+        self._q = collections.deque()
+        self._cv = threading.Condition()
+        self._stop = False
+        self.closed = False
+        self.write_error = None
+        self._t0 = time.monotonic()
+        self._thread = threading.Thread(target=self._writer_loop, name='bag_writer', daemon=True)
+        self._thread.start()
+        self._timer = self.create_timer(cfg['discovery_period'], self._discover)
+        self._discover()
+
+    # ----------------------------------------------------------- discovery
+    def _discover(self):
+        if self.closed:
+            return
+        graph = dict(self.get_topic_names_and_types())
+        if self.wanted:
+            missing = [t for t in self.wanted if t not in graph and t not in self.subs]
+            if missing and not self.subs and time.monotonic() - self._t0 < self.cfg['discovery_timeout']:
+                return                                        # all at once, see module doc
+            cand = [t for t in self.wanted if t in graph and t not in self.subs]
+        else:
+            own = {self.resolve_topic_name(n) for n in ('/rosout', '/parameter_events')}
+            cand = [t for t in graph if t not in self.subs and t not in own and
+                    not (self._exclude and self._exclude.search(t))]
+        for t in sorted(cand, key=lambda n: n.endswith('/joint_states')):   # joint_states last
+            types = graph[t]
+            self._subscribe(t, types[0])
+        if self.wanted and len(self.subs) == len(self.wanted):
+            self._timer.cancel()
+
+    def _subscribe(self, topic, type_name):
+        pkg, _, name = type_name.partition('/msg/')
+        try:
+            import importlib
+            cls = getattr(importlib.import_module(f'{pkg}.msg'), name)
+        except (ImportError, AttributeError):
+            self.get_logger().warning(f'{topic}: unknown message type {type_name}, not recorded')
+            self.subs[topic] = None
+            return
+        infos = self.get_publishers_info_by_topic(topic)
+        h = ''
+        for i in infos:
+            th = getattr(i, 'topic_type_hash', None)
+            if th is not None and str(th).startswith('RIHS01_'):
+                h = str(th)
+                break
+        self.writer_add = (topic, type_name, _qos_dicts(infos, self.cfg['depth']), h or None)
+        with self._cv:
+            self._q.append(('topic', self.writer_add))
+            self._cv.notify()
+        self._stamp[topic] = _stamp_kind(type_name)
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                         depth=self.cfg['depth'], durability=DurabilityPolicy.VOLATILE)
+        kw = {}
+        try:
+            from rclpy.event_handler import SubscriptionEventCallbacks
+
+            def lost(info, topic=topic):
+                self.lost[topic] = int(getattr(info, 'total_count', 0))
+            kw['event_callbacks'] = SubscriptionEventCallbacks(message_lost=lost)
+        except ImportError:
+            pass
+        self.subs[topic] = self.create_subscription(cls, topic, self._callback(topic), qos, raw=True, **kw)
+
+    def _callback(self, topic):
+        q, cv, maxq = self._q, self._cv, self.cfg['max_queue']
+        kind = self._stamp.get(topic, '')
+
+        def cb(data, info=None):
+            recv = time.time_ns()
+            seq = info.get('publication_sequence_number') if isinstance(info, dict) else None
+            if seq:
+                last = self._seq.get(topic)
+                if last is not None and seq > last + 1:
+                    self.dropped[topic] += seq - last - 1
+                self._seq[topic] = seq if last is None else max(seq, last)
+            if kind and len(data) >= 12:
+                sec = int.from_bytes(data[4:8], 'little', signed=True)
+                nsec = int.from_bytes(data[8:12], 'little')
+                pub = sec * 1_000_000_000 + nsec
+            else:
+                pub = info.get('source_timestamp', recv) if isinstance(info, dict) else recv
+            if len(q) >= maxq:
+                self.dropped[topic] += 1
+                return
+            q.append(('msg', (topic, data, recv, pub)))
+            self.counts[topic] += 1
+            with cv:
+                cv.notify()
+        return cb
+
+    # ----------------------------------------------------------- writer thread
+    def _writer_loop(self):
+        q, cv, w = self._q, self._cv, self.writer
+        while True:
+            with cv:
+                while not q and not self._stop:
+                    cv.wait(timeout=0.2)
+                    if not q and not self._stop:
+                        try:
+                            w.flush()                  # time-based chunk close while idle
+                        except Exception:              # noqa: BLE001
+                            pass
+                if not q and self._stop:
+                    return
+            while q:
+                kind, item = q.popleft()
+                try:
+                    if kind == 'topic':
+                        topic, type_name, qos, h = item
+                        w.add_topic(topic, type_name, qos, type_hash=h)
+                    else:
+                        topic, data, recv, pub = item
+                        w.write(topic, data, recv, pub)
+                except Exception as exc:               # noqa: BLE001 - reported in summary
+                    self.write_error = f'{type(exc).__name__}: {exc}'
+                    if kind == 'msg':
+                        self.dropped[item[0]] += 1
+
+    # ----------------------------------------------------------- API
+    @property
+    def topics(self):
+        return sorted(t for t, s in self.subs.items() if s is not None)
+
+    def summary(self) -> dict:
+        md = self.writer.metadata()['rosbag2_bagfile_information']
+        return {'output': str(self.output), 'files': md['relative_file_paths'],
+                'duration_s': md['duration']['nanoseconds'] * 1e-9,
+                'message_count': md['message_count'],
+                'topics': {t['topic_metadata']['name']: t['message_count'] for t in md['topics_with_message_count']},
+                'dropped': dict(self.dropped), 'lost': dict(self.lost),
+                'write_error': self.write_error}
+
+    def close(self):
+        if self.closed:
+            return self.summary()
+        self.closed = True
+        self._timer.cancel()
+        for s in self.subs.values():
+            if s is not None:
+                self.destroy_subscription(s)
+        with self._cv:
+            self._stop = True
+            self._cv.notify()
+        self._thread.join(timeout=30)
+        try:
+            self.writer.close()
+        except BagError as exc:
+            self.write_error = str(exc)
+        return self.summary()
+
+
+def format_summary(s: dict) -> str:
+    lines = [f'bag_recorder: wrote {s["output"]} ({", ".join(s["files"])}): '
+             f'{s["message_count"]} messages over {s["duration_s"]:.3f} s']
+    for t, n in sorted(s['topics'].items()):
+        d = s['dropped'].get(t, 0)
+        lines.append(f'  {t}: {n}' + (f' (DROPPED {d})' if d else ''))
+    for t, d in s['dropped'].items():
+        if t not in s['topics'] and d:
+            lines.append(f'  {t}: DROPPED {d}')
+    for t, d in s.get('lost', {}).items():
+        if d:
+            lines.append(f'  {t}: LOST before reaching the recorder (DDS): {d}')
+    if s.get('write_error'):
+        lines.append(f'  write error: {s["write_error"]}')
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    from .node_util import run_node
+    holder = {}
+
+    def make():
+        holder['node'] = BagRecorder()
+        return holder['node']
+
+    rc = run_node(make, 'bag_recorder', argv)
+    node = holder.get('node')
+    if node is not None:
+        print(format_summary(node.summary()), flush=True)
+        if sum(node.dropped.values()) or sum(node.lost.values()):
+            return 3 if rc == 0 else rc
+    return rc
+
+
+if __name__ == '__main__':
+    sys.exit(main())
