@@ -1,0 +1,47 @@
+"""``admt-ros bag info DIR`` / ``admt-ros bag reindex DIR`` (pure Python, no ROS graph)."""
+from __future__ import annotations
+
+import json
+import sys
+
+
+def add_arguments(p):
+    sub = p.add_subparsers(dest='bag_command', required=True)
+    i = sub.add_parser('info', help='topics, counts, duration, problems of a bag')
+    i.add_argument('bag', help='bag directory or .mcap file')
+    i.add_argument('--json', action='store_true', help='print JSON')
+    r = sub.add_parser('reindex', help='repair a bag after a crash: rebuild summaries and metadata.yaml')
+    r.add_argument('bag', help='bag directory')
+    r.add_argument('--no-backup', action='store_true', help='do not keep damaged originals (*.mcap.damaged)')
+
+
+def run(args) -> int:
+    from .reader import BagReader
+    from .reindex import reindex
+    from .writer import BagError
+    try:
+        if args.bag_command == 'info':
+            info = BagReader(args.bag).info()
+            if args.json:
+                print(json.dumps(info, indent=2))
+                return 0
+            print(f'bag:          {info["path"]}')
+            print(f'files:        {", ".join(info["files"])}'
+                  + ('' if info['has_metadata_yaml'] else '  (no metadata.yaml)'))
+            print(f'messages:     {info["message_count"]}')
+            print(f'duration:     {info["duration_s"]:.3f} s')
+            w = max((len(t) for t in info['topics']), default=5)
+            for t, d in info['topics'].items():
+                print(f'  {t:<{w}}  {d["count"]:>8}  {d["type"]}')
+            for p in info['problems']:
+                print(f'problem: {p}')
+            return 0
+        out = reindex(args.bag, keep_damaged=not args.no_backup)
+        for p in out['problems']:
+            print(f'found: {p}')
+        print(f'reindexed {out["directory"]}: {out["message_count"]} messages, '
+              f'repaired {", ".join(out["repaired"]) or "nothing"}; metadata.yaml written')
+        return 0
+    except BagError as exc:
+        print(f'admt-ros bag: error: {exc}', file=sys.stderr)
+        return 1
