@@ -1,0 +1,524 @@
+"""3PRR parallel rehabilitation robot (prr3 paper, Eqs. 1-18, Tables 1 and 3).
+
+Geometry (one consistent reading of the paper, see docs/prr3.md):
+
+* paper frame: rails along z, gravity along -y (Eq. 11), platform plane x-z (Eq. 6);
+* rails at x = 0, +b sqrt(3)/2, -b sqrt(3)/2 (Eq. 1 and Eq. 6; Table 1's e = +-b gives no
+  assembly); rail 1 runs from z = a towards -z (d_1 = a - s_1), rails 2 and 3 from z = -a
+  towards +z (d_i = -a + s_i), Table 1's frame rotations;
+* link i: B_i = C_i + R_Ci (0, l sin a_i, l cos a_i) (Eq. 3-4);
+* 12 generalised coordinates, 9 constraints: Eq. 7's seven transversal rows
+  (1x, 1y, 1z, 2y, 2z, 3y, 3z) and, in place of Eq. 7's rows 2x and 3x, which are tangent
+  to the constraint manifold (rank 8 everywhere), the two equations b R_yx = b R_zx = 0
+  that define the same manifold (the revolute axes at B_i stay parallel to x).
+  On that manifold the platform translates in y-z and rolls about x (psi of Eq. 5, the
+  paper's "phi about x"), legs 2 and 3 meet the platform at the same (y, z), so they
+  must be in opposite branches (the same branch is a singular configuration).
+
+Published frame: ``world`` (REP 103, z up) = the paper frame cyclically permuted,
+world (X, Y, Z) = paper (z, x, y): X along the rails (walking direction), Z up.
+
+The state is x = [q (12), s' (3)]; the sliders are the independent coordinates, the
+dependent ones are integrated with q' = S v and projected back onto the constraints
+(Newton, sliders fixed) after every RK4 sub-step: drift stays at round-off.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core.interfaces import (JointDynamics, MarkerSpec, ModelError, Output, PlantModel,
+                               RefSample, Reference)
+from ..core.params import Param, ParameterError
+from . import prr3_kernels as K
+
+#: paper frame -> world frame (REP 103): world = P @ paper
+P_WORLD = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+DISTURBANCES = ('none', 'pulse', 'impulse')
+
+
+def _quat(R):
+    """Unit quaternion (x, y, z, w) of a rotation matrix."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
+        w, x, y, z = (R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
+        w, x, y, z = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s
+    else:
+        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
+        w, x, y, z = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s
+    return np.array([x, y, z, w])
+
+
+def _circle_intersections(c1, r1, c2, r2):
+    """Intersections of two circles in the (y, z) plane; [] if none."""
+    d = math.hypot(c2[0] - c1[0], c2[1] - c1[1])
+    if d > r1 + r2 or d < abs(r1 - r2) or d == 0.0:
+        return []
+    a = (r1 * r1 - r2 * r2 + d * d) / (2 * d)
+    h = math.sqrt(max(r1 * r1 - a * a, 0.0))
+    ey, ez = (c2[0] - c1[0]) / d, (c2[1] - c1[1]) / d
+    my, mz = c1[0] + a * ey, c1[1] + a * ez
+    return [(my - h * ez, mz + h * ey), (my + h * ez, mz - h * ey)]
+
+
+class Prr3Robot(PlantModel):
+    """The 3PRR rehabilitation robot driven by three slider forces."""
+
+    kind = 'prr3'
+    default_dt = 1e-3
+    MASS_PARAMS = ('platform_mass', 'link_mass')
+    REFERENCES = {'rehab': 'admt_ros.models.prr3:RehabReference',
+                  'eq21': 'admt_ros.models.prr3:Eq21Reference'}
+    PARAMS = (
+        Param('a', 0.8, "jacks' course: rail length / stroke (Table 3)", 'm', 'float', min=0.0, exclusive_min=True),
+        Param('b', 0.2, 'radius of the moving platform (Table 3)', 'm', 'float', min=0.0, exclusive_min=True),
+        Param('l', 0.5, 'length of the links (Table 3)', 'm', 'float', min=0.0, exclusive_min=True),
+        Param('platform_mass', 1.0, 'mass of the moving platform M (Table 3)', 'kg', 'float', min=0.0, exclusive_min=True),
+        Param('link_mass', 0.1, 'mass of each link m (Table 3)', 'kg', 'float', min=0.0, exclusive_min=True),
+        Param('g', 9.8, 'gravitational acceleration (Table 3), along -y of the paper frame', 'm/s^2', 'float', min=0.0),
+        Param('link_inertia_factor', 1.0 / 12.0, 'link inertia k m l^2 about its centre of mass '
+              '(1/12 slender rod; Eq. 9 prints 1/3, the value about the end, which double counts with m v_G^2)',
+              '', 'float', min=0.0),
+        Param('platform_inertia_factor', 0.5, 'platform body inertia k M b^2 diag(0.5, 1, 0.5) (Eq. 9: disk, k = 1/2)',
+              '', 'float', min=0.0),
+        Param('load_force', 20.0, 'patient load on the platform along -y (Section 5)', 'N', 'float'),
+        Param('disturbance', 'none', 'sudden-movement disturbance on the platform', '', 'str', choices=DISTURBANCES),
+        Param('disturbance_force', [0.0, -20.0, 0.0], 'platform force (pulse, N) or impulse (N s), paper frame x, y, z',
+              'N or N s', 'float_array', length=3),
+        Param('disturbance_moment', 0.0, 'moment about x (pulse, N m) or angular impulse (N m s)', 'N m or N m s', 'float'),
+        Param('disturbance_time', 2.0, 'start of the pulse / instant of the impulse', 's', 'float', min=0.0),
+        Param('disturbance_duration', 0.1, 'pulse length', 's', 'float', min=0.0),
+        Param('initial_pose', [0.35, 0.0, 0.0], 'initial platform y, z and roll psi (x = theta = phi = 0)', 'm, m, rad',
+              'float_array', length=3),
+        Param('initial_velocity', [0.0, 0.0, 0.0], 'initial slider velocities', 'm/s', 'float_array', length=3),
+        Param('branches', [1, 1, -1], 'assembly branch of each leg: sign of cos(alpha_i); legs 2 and 3 must differ',
+              '', 'int_array', length=3, min=-1, max=1),
+        Param('substeps', 2, 'RK4 sub-steps per control period', '', 'int', min=1),
+        Param('projection_tol', 1e-12, 'constraint projection tolerance', 'm', 'float', min=0.0, exclusive_min=True),
+        Param('singular_cond', 1e4, 'condition number of the constraint Jacobian (dependent part) '
+              'above which the plant stops (singular configuration)', '', 'float', min=1.0),
+    )
+
+    joint_names = ('slider_1', 'slider_2', 'slider_3')
+    input_names = ('slider_1', 'slider_2', 'slider_3')
+
+    def __init__(self, **params):
+        super().__init__(**params)
+        p = self.params
+        br = p['branches']
+        if any(v == 0 for v in br):
+            raise ParameterError('branches', f'each entry must be +1 or -1 (got {br})')
+        if br[1] == br[2]:
+            raise ParameterError('branches', f'legs 2 and 3 must be in opposite branches, e.g. [1, 1, -1] (got {br}): '
+                                 'in the same branch their constraints coincide (singular)')
+        self.branches = np.array(br, float)
+        h = p['b'] * math.sqrt(3.0) / 2.0
+        self.prm = np.array([p['a'], p['b'], p['l'], p['platform_mass'], p['link_mass'], p['g'],
+                             p['link_inertia_factor'], p['platform_inertia_factor'], h, -h, p['load_force']])
+        self._zero3 = np.zeros(3)
+        self.last_residual = 0.0
+        self.last_drift = 0.0
+        self._q0 = self.inverse_kinematics(*p['initial_pose'], where='initial_pose')
+
+    # ------------------------------------------------------------------ kinematics
+    def platform_B(self, y, z, psi):
+        """B_i (3, 3) in the paper frame for the admissible pose (x = theta = phi = 0)."""
+        b = self.params['b']
+        h = b * math.sqrt(3.0) / 2.0
+        sp, cp = math.sin(psi), math.cos(psi)
+        return np.array([[0.0, y - b * sp, z + b * cp],
+                         [h, y + 0.5 * b * sp, z - 0.5 * b * cp],
+                         [-h, y + 0.5 * b * sp, z - 0.5 * b * cp]])
+
+    def inverse_kinematics(self, y, z, psi, where='pose'):
+        """Closed-form IK: platform (y, z, roll psi) -> full q (12). ParameterError if unreachable."""
+        a, l = self.params['a'], self.params['l']
+        B = self.platform_B(y, z, psi)
+        q = np.zeros(12)
+        q[1], q[2], q[3] = y, z, psi
+        for i in range(3):
+            sa = B[i, 1] / l
+            if abs(sa) > 1.0:
+                raise ParameterError(where, f'pose (y={y:.4g} m, z={z:.4g} m, psi={psi:.4g} rad) is unreachable: '
+                                     f'leg {i + 1} needs sin(alpha_{i + 1}) = {sa:.4g} (|.| <= 1)')
+            ca = self.branches[i] * math.sqrt(max(1.0 - sa * sa, 0.0))
+            q[6 + i] = math.atan2(sa, ca)
+            q[9 + i] = a - B[i, 2] - l * ca if i == 0 else B[i, 2] + a - l * ca
+        return q
+
+    def check_configuration(self, q, where='configuration'):
+        """ModelError if q is near a singularity (constraint Jacobian or S^T M S)."""
+        cond, lo, hi = K.conditioning(q, self.prm)
+        if not np.isfinite(cond) or cond > self.params['singular_cond']:
+            raise ModelError(f'{where}: singular configuration (cond of the constraint Jacobian '
+                             f'{cond:.3g} > singular_cond {self.params["singular_cond"]:.3g}) at sliders {q[9:12]}')
+        if not lo > 1e-9 * max(hi, 1e-300):
+            raise ModelError(f'{where}: reduced mass matrix S^T M S not positive definite (eigenvalues {lo:.3g}, {hi:.3g})')
+        return cond, lo, hi
+
+    def signature(self, q):
+        """Signs that change only through a singular configuration: cos(alpha_i) (leg
+        serial singularities, legs 2/3 both vertical), sin(alpha_2) (legs 2 and 3 collinear)
+        and the side of B23 with respect to the line of leg 1 (platform singularity)."""
+        ca = np.cos(q[6:9])
+        C = K.slider_points(q, self.prm)
+        B = K.platform_points(q, self.prm)
+        d1 = B[0, 1:] - C[0, 1:]
+        w = B[1, 1:] - B[0, 1:]
+        cross = d1[0] * w[1] - d1[1] * w[0]
+        return (int(np.sign(ca[0])), int(np.sign(ca[1])), int(np.sign(ca[2])),
+                int(np.sign(math.sin(q[7]))), int(np.sign(cross)))
+
+    def forward_kinematics(self, s, guess=None, tol=1e-13):
+        """Numerical FK: sliders (3) -> full q (12) by Newton on the nine constraints.
+
+        Starts from ``guess`` (a full q) or from the closed-form circle construction in
+        the plant's branches. ModelError (with the reason) where no assembly exists.
+        """
+        s = np.asarray(s, float)
+        if guess is None:
+            guess = self._fk_seed(s)
+        q = np.array(guess, float)
+        q[9:12] = s
+        q, res, it = K.project(q, self.prm, tol, 30)
+        if not (res <= tol * 10):
+            self._fk_seed(s)   # raises with the geometric reason if no assembly exists
+            raise ModelError(f'forward kinematics did not converge at sliders {s} (residual {res:.3g})')
+        return q
+
+    def _fk_seed(self, s):
+        """Closed-form assembly in the plant's branches (legs 2 and 3 meet at B23)."""
+        a, b, l = self.params['a'], self.params['b'], self.params['l']
+        s1, s2, s3 = s
+        c1 = (0.0, a - s1)
+        c2, c3 = (0.0, -a + s2), (0.0, -a + s3)
+        half = abs(c3[1] - c2[1]) / 2.0
+        if half > l:
+            raise ModelError(f'no assembly at sliders {s}: legs 2 and 3 cannot meet (|s2 - s3|/2 = {half:.4g} m > l = {l:g} m)')
+        if half == 0.0:
+            raise ModelError(f'singular sliders {s}: s2 = s3 puts legs 2 and 3 on top of each other')
+        yb = math.sqrt(l * l - half * half)
+        b23 = (yb, 0.5 * (c2[1] + c3[1]))
+        pts = _circle_intersections(c1, l, b23, 1.5 * b)
+        if not pts:
+            d = math.hypot(b23[0] - c1[0], b23[1] - c1[1])
+            raise ModelError(f'no assembly at sliders {s}: leg 1 cannot reach the platform '
+                             f'(|C1 - B23| = {d:.4g} m outside [{abs(l - 1.5 * b):.4g}, {l + 1.5 * b:.4g}] m)')
+        best = None
+        for (y1, z1) in pts:
+            ca1 = (c1[1] - z1) / l    # B1z = a - s1 - l cos a1
+            score = (np.sign(ca1) == self.branches[0]) * 1.0 + (y1 > 0) * 0.5
+            if best is None or score > best[0]:
+                best = (score, y1, z1)
+        _, y1, z1 = best
+        psi = math.atan2(-(y1 - b23[0]), z1 - b23[1])
+        y = y1 + b * math.sin(psi)
+        z = z1 - b * math.cos(psi)
+        q = np.zeros(12)
+        q[1], q[2], q[3] = y, z, psi
+        q[6] = math.atan2(y1 / l, (c1[1] - z1) / l)
+        q[7] = math.atan2(b23[0] / l, (b23[1] - c2[1]) / l)
+        q[8] = math.atan2(b23[0] / l, (b23[1] - c3[1]) / l)
+        q[9:12] = s
+        return q
+
+    # ------------------------------------------------------------------ dynamics
+    def initial_state(self):
+        q = self._q0.copy()
+        self.check_configuration(q, 'initial_pose')
+        return np.concatenate([q, np.asarray(self.params['initial_velocity'], float)])
+
+    def _pulse(self, t0, t1):
+        """Pulse loads active on [t0, t1) (constant inside one sub-interval)."""
+        p = self.params
+        if p['disturbance'] != 'pulse':
+            return self._zero3, 0.0
+        ts, te = p['disturbance_time'], p['disturbance_time'] + p['disturbance_duration']
+        mid = 0.5 * (t0 + t1)
+        if ts <= mid < te:
+            return np.asarray(p['disturbance_force'], float), float(p['disturbance_moment'])
+        return self._zero3, 0.0
+
+    def _apply_impulse(self, q, v):
+        """Velocity jump of the reduced model for the impulse (J_f, J_m) on the platform."""
+        p = self.params
+        Jf = np.asarray(p['disturbance_force'], float)
+        Qi = K.generalized_force(q, self._zero3, Jf, float(p['disturbance_moment']), self.prm)
+        Qi[1] += self.prm[10]   # the load is not part of the impulse
+        S = K.null_space(q, self.prm)
+        Mm, _, _ = K.mass_coriolis_gravity(q, q * 0.0, self.prm)
+        return v + np.linalg.solve(S.T @ Mm @ S, S.T @ Qi)
+
+    def step(self, t, x, u, dt):
+        x = np.asarray(x, float)
+        u = np.asarray(u, float)
+        if x.shape != (15,) or not np.all(np.isfinite(x)):
+            raise ModelError('non-finite or malformed state')
+        if u.shape != (3,) or not np.all(np.isfinite(u)):
+            raise ModelError(f'non-finite or malformed slider forces {u}')
+        p = self.params
+        q, v = x[:12].copy(), x[12:].copy()
+        # break points inside (t, t + dt): pulse edges and the impulse instant
+        eps = 1e-12
+        cuts = [t, t + dt]
+        kick = None
+        if p['disturbance'] == 'impulse':
+            td = p['disturbance_time']
+            if t - eps <= td < t + dt - eps:
+                kick = max(td, t)
+                if kick > t + eps:
+                    cuts.insert(1, kick)
+                else:
+                    kick = t
+        elif p['disturbance'] == 'pulse':
+            ts = p['disturbance_time']
+            cuts[1:1] = [e for e in (ts, ts + p['disturbance_duration']) if t + eps < e < t + dt - eps]
+        n_total = p['substeps']
+        drift = 0.0
+        res = 0.0
+        for t0, t1 in zip(cuts[:-1], cuts[1:]):
+            if kick is not None and t0 == kick:
+                v = self._apply_impulse(q, v)
+            span = t1 - t0
+            n = max(1, int(math.ceil(n_total * span / dt - 1e-9)))
+            fext, mx = self._pulse(t0, t1)
+            try:
+                q, v, pre, post = K.rk4_steps(q, v, u, fext, mx, self.prm, span / n, n, p['projection_tol'])
+            except Exception as exc:  # numba LinAlgError on a singular solve
+                raise ModelError(f'singular configuration near sliders {q[9:12]}: {exc}') from None
+            drift = max(drift, pre)
+            res = max(res, post)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))) or not res <= 1e-8:
+            raise ModelError(f'constraint projection failed (residual {res:.3g}) near sliders {q[9:12]}')
+        self.check_configuration(q, f't={t + dt:.6f}s')
+        sig0, sig1 = self.signature(x[:12]), self.signature(q)
+        if sig0 != sig1:
+            raise ModelError(f't={t + dt:.6f}s: the robot crossed a singular configuration (assembly signature '
+                             f'{sig0} -> {sig1}: cos(alpha_1..3), sin(alpha_2), leg-1 line vs B23) near sliders {q[9:12]}')
+        self.last_drift, self.last_residual = drift, res
+        return np.concatenate([q, v])
+
+    def measure(self, x):
+        return x[9:12].copy(), x[12:15].copy()
+
+    # ------------------------------------------------------------------ outputs
+    def qdot(self, x):
+        return K.null_space(x[:12], self.prm) @ x[12:15]
+
+    def outputs(self, t, x):
+        q = x[:12]
+        R = K.rotation(q[3], q[4], q[5])
+        pos = P_WORLD @ q[0:3]
+        quat = _quat(P_WORLD @ R @ P_WORLD.T)
+        return {
+            'platform': Output('pose', np.concatenate([pos, quat])),
+            'platform_coordinates': Output('vector', q[0:6].copy(), ('x', 'y', 'z', 'psi', 'theta', 'phi'), 'prr3_paper'),
+            'link_angles': Output('vector', q[6:9].copy(), ('alpha_1', 'alpha_2', 'alpha_3')),
+        }
+
+    def markers(self, t, x):
+        q = x[:12]
+        a = self.params['a']
+        h = self.prm[8]
+        w = lambda pts: (P_WORLD @ np.asarray(pts, float).T).T  # noqa: E731
+        rails = w([[0, 0, a], [0, 0, 0], [h, 0, -a], [h, 0, 1.6 * a], [-h, 0, -a], [-h, 0, 1.6 * a]])
+        C = w(K.slider_points(q, self.prm))
+        B = w(K.platform_points(q, self.prm))
+        links = np.empty((6, 3))
+        links[0::2], links[1::2] = C, B
+        R = P_WORLD @ K.rotation(q[3], q[4], q[5]) @ P_WORLD.T
+        b = self.params['b']
+        return [
+            MarkerSpec('prr3', 0, 'line_list', rails, scale=(0.008, 0, 0), color=(0.4, 0.4, 0.4, 1.0)),
+            MarkerSpec('prr3', 1, 'sphere_list', C, scale=(0.04, 0.04, 0.04), color=(0.9, 0.4, 0.1, 1.0)),
+            MarkerSpec('prr3', 2, 'line_list', links, scale=(0.012, 0, 0), color=(0.2, 0.5, 0.9, 1.0)),
+            MarkerSpec('prr3', 3, 'line_strip', np.vstack([B, B[:1]]), scale=(0.008, 0, 0), color=(0.1, 0.7, 0.3, 1.0)),
+            MarkerSpec('prr3', 4, 'cylinder', w([q[0:3]]), scale=(2 * b, 2 * b, 0.01), color=(0.1, 0.7, 0.3, 0.6),
+                       orientation=tuple(_quat(R))),
+        ]
+
+    def diagnostics(self, t, x):
+        q = x[:12]
+        qd = self.qdot(x)
+        T, U = K.energy(q, qd, self.prm)
+        cond, lo, hi = K.conditioning(q, self.prm)
+        return {'constraint_residual': float(np.max(np.abs(K.constraints(q, self.prm)))),
+                'constraint_drift_step': float(self.last_drift),
+                'energy': float(T + U), 'kinetic_energy': float(T), 'potential_energy': float(U),
+                'jacobian_cond': float(cond), 'reduced_mass_min_eig': float(lo)}
+
+    def energy(self, x):
+        T, U = K.energy(x[:12], self.qdot(x), self.prm)
+        return T + U
+
+    # ------------------------------------------------------------------ reduced model
+    def reduced_model(self, q, v, F=None):
+        """(q', S^T M S, rhs) at the full configuration q: S^T M S v' = rhs (Eq. 18)."""
+        F = self._zero3 if F is None else np.asarray(F, float)
+        Q = K.generalized_force(q, F, self._zero3, 0.0, self.prm)
+        return K.reduced(np.asarray(q, float), np.asarray(v, float), self.prm, Q)
+
+    def joint_dynamics(self):
+        return Prr3JointDynamics(self)
+
+
+class Prr3JointDynamics(JointDynamics):
+    """S^T M S s'' + h(s, s') = F in the slider coordinates (model for SMBSC / FL).
+
+    h = -S^T (Q_load + G - c - M S' s') (gravity, the plant's ``load_force`` and the
+    velocity terms); the full configuration comes from the numerical FK warm-started at
+    the previous call.
+    """
+
+    n = 3
+
+    def __init__(self, robot: Prr3Robot):
+        self.robot = robot
+        self._q = robot._q0.copy()
+
+    def _full(self, s):
+        s = np.asarray(s, float)
+        try:
+            self._q = self.robot.forward_kinematics(s, guess=self._q)
+        except ModelError:
+            self._q = self.robot.forward_kinematics(s)
+        return self._q
+
+    def mass_and_bias(self, q, qd):
+        qf = self._full(q)
+        _, Mr, rhs = self.robot.reduced_model(qf, np.asarray(qd, float))
+        return 0.5 * (Mr + Mr.T), -rhs
+
+    def mass_matrix(self, q):
+        return self.mass_and_bias(q, np.zeros(3))[0]
+
+    def bias(self, q, qd):
+        return self.mass_and_bias(q, qd)[1]
+
+
+# ----------------------------------------------------------------------------- references
+
+class _SliderReference(Reference):
+    """Common start-up reachability check: sample [0, t_end] and refuse the first bad time."""
+
+    check_dt = 1e-3
+
+    def check(self, t_end):
+        n = max(int(math.ceil(t_end / self.check_dt)), 1)
+        for t in np.linspace(0.0, t_end, n + 1):
+            self._sample_checked(float(t))
+
+    def _sample_checked(self, t):
+        raise NotImplementedError
+
+
+class RehabReference(_SliderReference):
+    """Section 5: roll psi = amplitude sin(omega t) (the paper's "phi about x"), x = z = 0,
+    the other angles 0, height y constant; slider references by the closed-form IK."""
+
+    kind = 'rehab'
+    PARAMS = (
+        Param('amplitude', 0.35, 'roll amplitude (Section 5: 20 deg)', 'rad', 'float'),
+        Param('omega', 1.0, 'angular frequency of the sine (Eq. 21 uses sin t)', 'rad/s', 'float', min=0.0),
+        Param('phase', 0.0, 'phase of the sine', 'rad', 'float'),
+        Param('height', 0.35, 'platform height y above the rails (not given in the paper)', 'm', 'float'),
+        Param('z', 0.0, 'platform z (Section 5: 0)', 'm', 'float'),
+    )
+
+    def __init__(self, plant=None, **params):
+        super().__init__(plant, **params)
+        if plant is None:
+            plant = Prr3Robot()
+        self.plant = plant
+        self.joint_names = tuple(plant.joint_names)
+
+    def pose(self, t):
+        p = self.params
+        A, w, ph = p['amplitude'], p['omega'], p['phase']
+        s, c = math.sin(w * t + ph), math.cos(w * t + ph)
+        return (p['height'], p['z'], A * s), (0.0, 0.0, A * w * c), (0.0, 0.0, -A * w * w * s)
+
+    def _solve(self, t):
+        """(q_full, s, s', s'') at t; ParameterError if unreachable."""
+        pl = self.plant
+        (y, z, psi), (_, _, dpsi), (_, _, ddpsi) = self.pose(t)
+        b, l = pl.params['b'], pl.params['l']
+        try:
+            q = pl.inverse_kinematics(y, z, psi, where='amplitude')
+        except ParameterError as exc:
+            raise ParameterError('amplitude', f'reference unreachable at t={t:.4f} s (psi={psi:.4f} rad): '
+                                 f'{str(exc).split(": ", 1)[1]}') from None
+        sp, cp = math.sin(psi), math.cos(psi)
+        # platform point (y, z) and their time derivatives for each leg
+        r = [(-b, b), (0.5 * b, -0.5 * b), (0.5 * b, -0.5 * b)]  # yB = y + ry sin psi, zB = z + rz cos psi
+        s = q[9:12].copy()
+        sd = np.zeros(3)
+        sdd = np.zeros(3)
+        for i in range(3):
+            ry, rz = r[i]
+            yd = ry * cp * dpsi
+            ydd = -ry * sp * dpsi ** 2 + ry * cp * ddpsi
+            zd = -rz * sp * dpsi
+            zdd = -rz * cp * dpsi ** 2 - rz * sp * ddpsi
+            al = q[6 + i]
+            ca = math.cos(al)
+            ta = math.tan(al)
+            sgn = -1.0 if i == 0 else 1.0
+            sd[i] = sgn * zd + ta * yd
+            sdd[i] = sgn * zdd + ta * ydd + yd * yd / (l * ca ** 3)
+        return q, s, sd, sdd
+
+    def _sample_checked(self, t):
+        q, s, sd, sdd = self._solve(t)
+        try:
+            self.plant.check_configuration(q, f't={t:.4f} s')
+        except ModelError as exc:
+            raise ParameterError('amplitude', f'reference unreachable at t={t:.4f} s '
+                                 f'(psi={self.pose(t)[0][2]:.4f} rad): {exc}') from None
+
+    def __call__(self, t):
+        q, s, sd, sdd = self._solve(t)
+        R = K.rotation(q[3], 0.0, 0.0)
+        pose = np.concatenate([P_WORLD @ q[0:3], _quat(P_WORLD @ R @ P_WORLD.T)])
+        return RefSample(s, sd, sdd, {'platform_reference': Output('pose', pose)})
+
+
+class Eq21Reference(_SliderReference):
+    """The slider paths printed in Eq. 21 (s1 = -0.05 - 0.42 sin t, s2 = 0.6 - 0.42 sin t,
+    s3 = -0.3 + 0.42 sin t). Checked against the forward kinematics at start-up: in the
+    geometry of this model it has no assembly (docs/prr3.md), so it is refused."""
+
+    kind = 'eq21'
+    PARAMS = (
+        Param('offset', [-0.05, 0.6, -0.3], 'constant terms of Eq. 21', 'm', 'float_array', length=3),
+        Param('amplitude', [-0.42, -0.42, 0.42], 'sine coefficients of Eq. 21', 'm', 'float_array', length=3),
+        Param('omega', 1.0, 'angular frequency', 'rad/s', 'float', min=0.0),
+    )
+
+    def __init__(self, plant=None, **params):
+        super().__init__(plant, **params)
+        self.plant = plant if plant is not None else Prr3Robot()
+        self.joint_names = tuple(self.plant.joint_names)
+        self._o = np.asarray(self.params['offset'], float)
+        self._a = np.asarray(self.params['amplitude'], float)
+
+    def __call__(self, t):
+        w = self.params['omega']
+        s, c = math.sin(w * t), math.cos(w * t)
+        return RefSample(self._o + self._a * s, self._a * w * c, -self._a * w * w * s)
+
+    def _sample_checked(self, t):
+        s = self(t).q
+        try:
+            q = self.plant.forward_kinematics(s)
+            self.plant.check_configuration(q, f't={t:.4f} s')
+        except ModelError as exc:
+            raise ParameterError('offset', f'reference unreachable at t={t:.4f} s (sliders {np.round(s, 4).tolist()} m): '
+                                 f'{exc}') from None

@@ -1,0 +1,476 @@
+"""Numba kernels of the 3PRR robot: constraints, Jacobian, mass matrix, reduced dynamics.
+
+Generalised coordinates (paper Sec. 3), index in ``q``::
+
+    0 x, 1 y, 2 z            platform centre (paper frame: gravity along -y)
+    3 psi, 4 theta, 5 phi    Eq. 5: R = Rz(phi) Ry(theta) Rx(psi)  (psi = roll about x)
+    6..8 alpha_1..3          link angles (Eq. 3)
+    9..11 s_1..3             slider positions (Table 1, d_1 = a - s_1, d_i = -a + s_i)
+
+``prm`` (float64 array): a, b, l, M, m, g, k_link, k_plat, e2, e3, load
+(k_link: rod inertia factor about the link's centre of mass, I = k m l^2;
+k_plat: platform inertia factor, body inertia k_plat M b^2 diag(0.5, 1, 0.5);
+e2, e3: x of rails 2 and 3; load: force on the platform along -y [N]).
+
+Everything is written with scalar loops so the same code runs under numba (``@njit``)
+and as plain Python (tests compare both on a few points).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+try:  # pragma: no cover - numba is a pinned dependency; fall back only for debugging
+    from numba import njit
+except ImportError:  # pragma: no cover
+    def njit(*a, **k):
+        if a and callable(a[0]):
+            return a[0]
+        return lambda f: f
+
+ND = 9      # dependent coordinates (x .. alpha_3)
+NQ = 12
+
+
+@njit(cache=True)
+def _rot_factors(psi, theta, phi):
+    """X, Y, Z factors of Eq. 5 and their first and second derivatives (9 matrices)."""
+    cp, sp = math.cos(psi), math.sin(psi)
+    ct, st = math.cos(theta), math.sin(theta)
+    cf, sf = math.cos(phi), math.sin(phi)
+    F = np.zeros((9, 3, 3))
+    # X, X', X''
+    F[0, 0, 0] = 1.0
+    F[0, 1, 1] = cp; F[0, 1, 2] = -sp; F[0, 2, 1] = sp; F[0, 2, 2] = cp
+    F[1, 1, 1] = -sp; F[1, 1, 2] = -cp; F[1, 2, 1] = cp; F[1, 2, 2] = -sp
+    F[2, 1, 1] = -cp; F[2, 1, 2] = sp; F[2, 2, 1] = -sp; F[2, 2, 2] = -cp
+    # Y, Y', Y''
+    F[3, 0, 0] = ct; F[3, 0, 2] = st; F[3, 1, 1] = 1.0; F[3, 2, 0] = -st; F[3, 2, 2] = ct
+    F[4, 0, 0] = -st; F[4, 0, 2] = ct; F[4, 2, 0] = -ct; F[4, 2, 2] = -st
+    F[5, 0, 0] = -ct; F[5, 0, 2] = -st; F[5, 2, 0] = st; F[5, 2, 2] = -ct
+    # Z, Z', Z''
+    F[6, 0, 0] = cf; F[6, 0, 1] = -sf; F[6, 1, 0] = sf; F[6, 1, 1] = cf; F[6, 2, 2] = 1.0
+    F[7, 0, 0] = -sf; F[7, 0, 1] = -cf; F[7, 1, 0] = cf; F[7, 1, 1] = -sf
+    F[8, 0, 0] = -cf; F[8, 0, 1] = sf; F[8, 1, 0] = -sf; F[8, 1, 1] = -cf
+    return F[0], F[1], F[2], F[3], F[4], F[5], F[6], F[7], F[8]
+
+
+@njit(cache=True)
+def rotation(psi, theta, phi):
+    X, X1, X2, Y, Y1, Y2, Z, Z1, Z2 = _rot_factors(psi, theta, phi)
+    return Z @ Y @ X
+
+
+@njit(cache=True)
+def _platform_points(b):
+    h = b * math.sqrt(3.0) / 2.0
+    r = np.zeros((3, 3))       # column i = r_i in the platform frame (Eq. 6)
+    r[2, 0] = b
+    r[0, 1] = h
+    r[2, 1] = -b / 2.0
+    r[0, 2] = -h
+    r[2, 2] = -b / 2.0
+    return r
+
+
+@njit(cache=True)
+def leg_points(q, prm):
+    """(3, 3): row i = B_i from the leg side (Eq. 4), paper frame."""
+    a, l, e2, e3 = prm[0], prm[2], prm[8], prm[9]
+    out = np.zeros((3, 3))
+    al = q[6:9]
+    s = q[9:12]
+    out[0, 0] = 0.0
+    out[0, 1] = l * math.sin(al[0])
+    out[0, 2] = a - s[0] - l * math.cos(al[0])
+    out[1, 0] = e2
+    out[1, 1] = l * math.sin(al[1])
+    out[1, 2] = -a + s[1] + l * math.cos(al[1])
+    out[2, 0] = e3
+    out[2, 1] = l * math.sin(al[2])
+    out[2, 2] = -a + s[2] + l * math.cos(al[2])
+    return out
+
+
+@njit(cache=True)
+def slider_points(q, prm):
+    """(3, 3): row i = C_i (slider joint), paper frame."""
+    a, e2, e3 = prm[0], prm[8], prm[9]
+    out = np.zeros((3, 3))
+    out[0, 2] = a - q[9]
+    out[1, 0] = e2
+    out[1, 2] = -a + q[10]
+    out[2, 0] = e3
+    out[2, 2] = -a + q[11]
+    return out
+
+
+@njit(cache=True)
+def platform_points(q, prm):
+    """(3, 3): row i = B_i from the platform side (Eq. 6)."""
+    R = rotation(q[3], q[4], q[5])
+    r = _platform_points(prm[1])
+    P = R @ r
+    out = np.zeros((3, 3))
+    for i in range(3):
+        for k in range(3):
+            out[i, k] = q[k] + P[k, i]
+    return out
+
+
+@njit(cache=True)
+def constraints(q, prm):
+    """f (9): B_i^platform - B_i^leg for (1x, 1y, 1z, 2y, 2z, 3y, 3z), then b R_yx, b R_zx.
+
+    The two last rows replace the paper's f_2x, f_3x, which are tangent to the constraint
+    manifold (see docs/prr3.md): same zero set, full-rank Jacobian.
+    """
+    b = prm[1]
+    Pp = platform_points(q, prm)
+    L = leg_points(q, prm)
+    R = rotation(q[3], q[4], q[5])
+    f = np.empty(9)
+    f[0] = Pp[0, 0] - L[0, 0]
+    f[1] = Pp[0, 1] - L[0, 1]
+    f[2] = Pp[0, 2] - L[0, 2]
+    f[3] = Pp[1, 1] - L[1, 1]
+    f[4] = Pp[1, 2] - L[1, 2]
+    f[5] = Pp[2, 1] - L[2, 1]
+    f[6] = Pp[2, 2] - L[2, 2]
+    f[7] = b * R[1, 0]
+    f[8] = b * R[2, 0]
+    return f
+
+
+@njit(cache=True)
+def paper_constraints(q, prm):
+    """The nine rows of Eq. 7 exactly as printed (B^platform - B^leg, x/y/z of each leg)."""
+    Pp = platform_points(q, prm)
+    L = leg_points(q, prm)
+    f = np.empty(9)
+    for i in range(3):
+        for k in range(3):
+            f[3 * i + k] = Pp[i, k] - L[i, k]
+    return f
+
+
+@njit(cache=True)
+def _point_rows(q, prm, with_quad, qd):
+    """d(B_i^platform - B_i^leg)/dq for all 9 components (row 3i+k) and the
+    velocity-product term d^2/dt^2 at fixed acceleration (if with_quad)."""
+    l = prm[2]
+    X, X1, X2, Y, Y1, Y2, Z, Z1, Z2 = _rot_factors(q[3], q[4], q[5])
+    r = _platform_points(prm[1])
+    dR = (Z @ Y @ X1, Z @ Y1 @ X, Z1 @ Y @ X)       # d/dpsi, d/dtheta, d/dphi
+    J = np.zeros((9, 12))
+    quad = np.zeros(9)
+    RQr = np.zeros((3, 3))
+    if with_quad:
+        wp, wt, wf = qd[3], qd[4], qd[5]
+        RQ = (Z2 @ Y @ X) * wf * wf + (Z @ Y2 @ X) * wt * wt + (Z @ Y @ X2) * wp * wp \
+            + 2.0 * ((Z1 @ Y1 @ X) * wf * wt + (Z1 @ Y @ X1) * wf * wp + (Z @ Y1 @ X1) * wt * wp)
+        RQr = RQ @ r
+    for i in range(3):
+        for k in range(3):
+            row = 3 * i + k
+            J[row, k] = 1.0
+            for j in range(3):
+                J[row, 3 + j] = dR[j][k, 0] * r[0, i] + dR[j][k, 1] * r[1, i] + dR[j][k, 2] * r[2, i]
+            if with_quad:
+                quad[row] = RQr[k, i]
+    # leg side (subtract)
+    for i in range(3):
+        al = q[6 + i]
+        ca, sa = math.cos(al), math.sin(al)
+        ad = qd[6 + i] if with_quad else 0.0
+        if i == 0:
+            # B1 = (0, l sa, a - s1 - l ca)
+            J[1, 6] -= l * ca
+            J[2, 6] -= l * sa
+            J[2, 9] -= -1.0
+            if with_quad:
+                quad[1] -= -l * sa * ad * ad
+                quad[2] -= l * ca * ad * ad
+        else:
+            # B_i = (e_i, l sa, -a + s_i + l ca)
+            J[3 * i + 1, 6 + i] -= l * ca
+            J[3 * i + 2, 6 + i] -= -l * sa
+            J[3 * i + 2, 9 + i] -= 1.0
+            if with_quad:
+                quad[3 * i + 1] -= -l * sa * ad * ad
+                quad[3 * i + 2] -= -l * ca * ad * ad
+    return J, quad
+
+
+@njit(cache=True)
+def paper_jacobian(q, prm):
+    J, quad = _point_rows(q, prm, False, q)
+    return J
+
+
+_ROWS = np.array([0, 1, 2, 4, 5, 7, 8])   # kept rows of Eq. 7 (1x,1y,1z,2y,2z,3y,3z)
+
+
+@njit(cache=True)
+def jacobian(q, qd, prm, with_quad):
+    """A = df/dq (9, 12) of :func:`constraints` and (if with_quad) Adot qdot (9)."""
+    b = prm[1]
+    Jp, qp = _point_rows(q, prm, with_quad, qd)
+    A = np.zeros((9, 12))
+    quad = np.zeros(9)
+    rows = _ROWS
+    for n in range(7):
+        A[n, :] = Jp[rows[n], :]
+        quad[n] = qp[rows[n]]
+    psi, th, ph = q[3], q[4], q[5]
+    ct, st = math.cos(th), math.sin(th)
+    cf, sf = math.cos(ph), math.sin(ph)
+    # f8 = b R_yx = b sin(phi) cos(theta);  f9 = b R_zx = -b sin(theta)
+    A[7, 4] = -b * sf * st
+    A[7, 5] = b * cf * ct
+    A[8, 4] = -b * ct
+    if with_quad:
+        wt, wf = qd[4], qd[5]
+        quad[7] = b * (-sf * ct * wf * wf - 2.0 * cf * st * wf * wt - sf * ct * wt * wt)
+        quad[8] = b * st * wt * wt
+    return A, quad
+
+
+@njit(cache=True)
+def _euler_body(psi, theta):
+    """E_b (omega_body = E_b [psi', theta', phi']) and its partials d/dpsi, d/dtheta."""
+    cp, sp = math.cos(psi), math.sin(psi)
+    ct, st = math.cos(theta), math.sin(theta)
+    E = np.array([[1.0, 0.0, -st], [0.0, cp, ct * sp], [0.0, -sp, ct * cp]])
+    Ep = np.array([[0.0, 0.0, 0.0], [0.0, -sp, ct * cp], [0.0, -cp, -ct * sp]])
+    Et = np.array([[0.0, 0.0, -ct], [0.0, 0.0, -st * sp], [0.0, 0.0, -st * cp]])
+    return E, Ep, Et
+
+
+@njit(cache=True)
+def mass_coriolis_gravity(q, qd, prm):
+    """M (12, 12), Coriolis/centrifugal c = Mdot qd - dT/dq (12), G = -dU/dq (12)."""
+    l, Mp, m, g, kl, kp = prm[2], prm[3], prm[4], prm[5], prm[6], prm[7]
+    b = prm[1]
+    Mm = np.zeros((12, 12))
+    c = np.zeros(12)
+    G = np.zeros(12)
+    for k in range(3):
+        Mm[k, k] = Mp
+    D = np.array([0.5, 1.0, 0.5]) * (kp * Mp * b * b)
+    E, Ep, Et = _euler_body(q[3], q[4])
+    # J = E^T D E
+    for i in range(3):
+        for j in range(3):
+            s = 0.0
+            for k in range(3):
+                s += E[k, i] * D[k] * E[k, j]
+            Mm[3 + i, 3 + j] = s
+    # dJ/dpsi, dJ/dtheta
+    eta = qd[3:6]
+    dJ = np.zeros((2, 3, 3))
+    for n in range(2):
+        Ek = Ep if n == 0 else Et
+        for i in range(3):
+            for j in range(3):
+                s = 0.0
+                for k in range(3):
+                    s += Ek[k, i] * D[k] * E[k, j] + E[k, i] * D[k] * Ek[k, j]
+                dJ[n, i, j] = s
+    # c_rot = Jdot eta - 1/2 d(eta^T J eta)/d eta_i
+    for i in range(3):
+        s = 0.0
+        for j in range(3):
+            s += (dJ[0, i, j] * eta[0] + dJ[1, i, j] * eta[1]) * eta[j]
+        c[3 + i] = s
+    for n in range(2):
+        quadf = 0.0
+        for i in range(3):
+            for j in range(3):
+                quadf += eta[i] * dJ[n, i, j] * eta[j]
+        c[3 + n] -= 0.5 * quadf
+    # links: T_i = 1/2 m (l^2/4 + kl l^2) a'^2 + 1/2 m s'^2 - 1/2 m l sin(a) a' s'
+    ia = m * l * l * (0.25 + kl)
+    for i in range(3):
+        al = q[6 + i]
+        ca, sa = math.cos(al), math.sin(al)
+        Mm[6 + i, 6 + i] = ia
+        Mm[9 + i, 9 + i] = m
+        Mm[6 + i, 9 + i] = -0.5 * m * l * sa
+        Mm[9 + i, 6 + i] = -0.5 * m * l * sa
+        ad = qd[6 + i]
+        c[9 + i] = -0.5 * m * l * ca * ad * ad
+        G[6 + i] = -m * g * 0.5 * l * ca
+    G[1] = -Mp * g
+    return Mm, c, G
+
+
+@njit(cache=True)
+def energy(q, qd, prm):
+    """(kinetic, potential): U = M g y + m g l/2 sum sin(alpha_i) (Eq. 11) + load y."""
+    Mm, c, G = mass_coriolis_gravity(q, qd, prm)
+    T = 0.5 * (qd @ (Mm @ qd))
+    l, Mp, m, g = prm[2], prm[3], prm[4], prm[5]
+    U = Mp * g * q[1] + prm[10] * q[1]
+    for i in range(3):
+        U += m * g * 0.5 * l * math.sin(q[6 + i])
+    return T, U
+
+
+@njit(cache=True)
+def quad_terms(q, qd, prm):
+    """Adot qdot (9) of :func:`constraints` (velocity-product part of f'')."""
+    b, l = prm[1], prm[2]
+    X, X1, X2, Y, Y1, Y2, Z, Z1, Z2 = _rot_factors(q[3], q[4], q[5])
+    r = _platform_points(b)
+    wp, wt, wf = qd[3], qd[4], qd[5]
+    RQ = (Z2 @ Y @ X) * (wf * wf) + (Z @ Y2 @ X) * (wt * wt) + (Z @ Y @ X2) * (wp * wp) \
+        + 2.0 * ((Z1 @ Y1 @ X) * (wf * wt) + (Z1 @ Y @ X1) * (wf * wp) + (Z @ Y1 @ X1) * (wt * wp))
+    RQr = RQ @ r
+    out = np.zeros(9)
+    out[0] = RQr[0, 0]
+    out[1] = RQr[1, 0]
+    out[2] = RQr[2, 0]
+    out[3] = RQr[1, 1]
+    out[4] = RQr[2, 1]
+    out[5] = RQr[1, 2]
+    out[6] = RQr[2, 2]
+    for i in range(3):
+        al = q[6 + i]
+        ad2 = qd[6 + i] * qd[6 + i]
+        ca, sa = math.cos(al), math.sin(al)
+        if i == 0:
+            out[1] += l * sa * ad2
+            out[2] -= l * ca * ad2
+        else:
+            out[2 * i + 1] += l * sa * ad2
+            out[2 * i + 2] += l * ca * ad2
+    th, ph = q[4], q[5]
+    ct, st = math.cos(th), math.sin(th)
+    cf, sf = math.cos(ph), math.sin(ph)
+    out[7] = b * (-sf * ct * wf * wf - 2.0 * cf * st * wf * wt - sf * ct * wt * wt)
+    out[8] = b * st * wt * wt
+    return out
+
+
+@njit(cache=True)
+def null_space(q, prm):
+    """S (12, 3) with A S = 0 and S[9:] = I (coordinate partitioning of Eq. 15)."""
+    A, quad = jacobian(q, q, prm, False)
+    Ad = np.ascontiguousarray(A[:, :9])
+    As = np.ascontiguousarray(A[:, 9:])
+    S = np.zeros((12, 3))
+    S[:9, :] = -np.linalg.solve(Ad, As)
+    for i in range(3):
+        S[9 + i, i] = 1.0
+    return S
+
+
+@njit(cache=True)
+def reduced(q, v, prm, Qgen):
+    """Reduced model in the slider coordinates (Eqs. 15-18).
+
+    Returns (qdot (12), Mr = S^T M S (3, 3), rhs (3)) with
+    Mr v' = rhs = S^T (Q + G - c - M gamma), gamma = Sdot v = [-A_d^-1 Adot qdot; 0].
+    """
+    A, _ = jacobian(q, q, prm, False)
+    Ad = np.ascontiguousarray(A[:, :9])
+    X = np.linalg.solve(Ad, np.ascontiguousarray(A[:, 9:]))
+    S = np.zeros((12, 3))
+    S[:9, :] = -X
+    for i in range(3):
+        S[9 + i, i] = 1.0
+    qd = S @ v
+    quad = quad_terms(q, qd, prm)
+    gam = np.zeros(12)
+    gam[:9] = -np.linalg.solve(Ad, quad)
+    Mm, c, G = mass_coriolis_gravity(q, qd, prm)
+    Mr = S.T @ (Mm @ S)
+    rhs = S.T @ (Qgen + G - c - Mm @ gam)
+    return qd, Mr, rhs
+
+
+@njit(cache=True)
+def generalized_force(q, F, fext, mx, prm):
+    """Q (12): slider forces F, platform force fext (paper frame) at the centre,
+    the 20 N load along -y and a moment mx about the world x axis."""
+    Q = np.zeros(12)
+    for i in range(3):
+        Q[9 + i] = F[i]
+        Q[i] += fext[i]
+    Q[1] -= prm[10]
+    # moment about x: Q_eta = E_s^T tau, E_s columns (psi: Z Y e_x, theta: Z e_y, phi: e_z)
+    th, ph = q[4], q[5]
+    Q[3] += math.cos(ph) * math.cos(th) * mx
+    Q[4] += -math.sin(ph) * mx
+    return Q
+
+
+@njit(cache=True)
+def accel(q, v, F, fext, mx, prm):
+    Q = generalized_force(q, F, fext, mx, prm)
+    qd, Mr, rhs = reduced(q, v, prm, Q)
+    vd = np.linalg.solve(Mr, rhs)
+    return qd, vd
+
+
+@njit(cache=True)
+def project(q, prm, tol, max_iter):
+    """Newton on the dependent coordinates with the sliders fixed. Returns (q, residual, iters)."""
+    q = q.copy()
+    res = 0.0
+    for it in range(max_iter + 1):
+        f = constraints(q, prm)
+        res = np.max(np.abs(f))
+        if not np.isfinite(res):
+            return q, res, it
+        if res <= tol:
+            return q, res, it
+        if it == max_iter:
+            break
+        A, _ = jacobian(q, q, prm, False)
+        dq = np.linalg.solve(np.ascontiguousarray(A[:, :9]), f)
+        for k in range(9):
+            q[k] -= dq[k]
+    return q, res, max_iter
+
+
+@njit(cache=True)
+def rk4_steps(q, v, F, fext, mx, prm, h, n, tol):
+    """n RK4 steps of (q' = S v, v' = Mr^-1 rhs) with projection after each step.
+    Returns (q, v, max pre-projection residual, max post-projection residual)."""
+    pre = 0.0
+    post = 0.0
+    for _ in range(n):
+        k1q, k1v = accel(q, v, F, fext, mx, prm)
+        k2q, k2v = accel(q + 0.5 * h * k1q, v + 0.5 * h * k1v, F, fext, mx, prm)
+        k3q, k3v = accel(q + 0.5 * h * k2q, v + 0.5 * h * k2v, F, fext, mx, prm)
+        k4q, k4v = accel(q + h * k3q, v + h * k3v, F, fext, mx, prm)
+        q = q + (h / 6.0) * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
+        v = v + (h / 6.0) * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+        r0 = np.max(np.abs(constraints(q, prm)))
+        if r0 > pre:
+            pre = r0
+        q, r1, it = project(q, prm, tol, 8)
+        if r1 > post or not np.isfinite(r1):
+            post = r1
+    return q, v, pre, post
+
+
+@njit(cache=True)
+def conditioning(q, prm):
+    """(1-norm cond(A_d), min eigenvalue of S^T M S, max eigenvalue)."""
+    A, _ = jacobian(q, q, prm, False)
+    Ad = np.ascontiguousarray(A[:, :9])
+    Ai = np.linalg.inv(Ad)
+    cond = np.max(np.sum(np.abs(Ad), axis=0)) * np.max(np.sum(np.abs(Ai), axis=0))   # 1-norm condition
+    S = np.zeros((12, 3))
+    S[:9, :] = -np.linalg.solve(Ad, np.ascontiguousarray(A[:, 9:]))
+    for i in range(3):
+        S[9 + i, i] = 1.0
+    Mm, c, G = mass_coriolis_gravity(q, q * 0.0, prm)
+    Mr = S.T @ (Mm @ S)
+    Mr = 0.5 * (Mr + Mr.T)
+    ev = np.linalg.eigvalsh(Mr)
+    return cond, ev[0], ev[-1]
