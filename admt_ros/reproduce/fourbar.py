@@ -47,6 +47,13 @@ def _cases(extra=None):
         r = m.run(DURATION)
         met = fourbar_metrics(r)
         met['case'] = c
+        # the same metrics without the first drive cycle (the journal starts centred in the
+        # bearing and drops onto it: the start-up impact is an artefact of the initial state)
+        k0 = int(np.searchsorted(r['t'], 2 * math.pi / m.omega))
+        met['after_first_cycle'] = {
+            'impacts': int(round(r['impacts'][-1] - r['impacts'][k0])),
+            'follower_max_accel_rad_s2': float(np.max(r['peak_accel'][k0 + 1:])),
+            'max_contact_force_n': float(np.max(r['peak_force'][k0 + 1:]))}
         out.append(met)
         runs[c] = (m, r)
     return out, runs
@@ -138,8 +145,15 @@ def run(args) -> int:
         a, b = PAPER['clearance'][k], by['clearance'][k]
         a2, b2 = PAPER['clearance_compliant'][k], by['clearance_compliant'][k]
         print(f'{lab:34s}{a:12.4g}{b:12.4g}   |  {a2:12.4g}{b2:12.4g}')
+    print('without the first drive cycle (start-up drop of the centred journal excluded):')
+    for k, lab in zip(KEYS, ('number of impacts', 'follower max accel [rad/s^2]', 'max contact force [N]')):
+        b, b2 = by['clearance']['after_first_cycle'][k], by['clearance_compliant']['after_first_cycle'][k]
+        print(f'{lab:34s}{"":12s}{b:12.4g}   |  {"":12s}{b2:12.4g}')
+    red_ss = {k: _pct(by['clearance']['after_first_cycle'][k], by['clearance_compliant']['after_first_cycle'][k])
+              for k in KEYS}
     print('reduction by the compliant joint: ' + ', '.join(
         f'{k.split("_")[0]} paper {PAPER_REDUCTION_PCT[k]:.0f}% / ours {red[k]:.0f}%' for k in KEYS))
+    print('  without the first cycle: ' + ', '.join(f'{k.split("_")[0]} {red_ss[k]:.0f}%' for k in KEYS))
     print('direction of the paper (compliant joint lowers all three): '
           + ('REPRODUCED' if same_direction else 'NOT reproduced'))
     for c_ in ('ideal', 'two_compliant'):
@@ -170,6 +184,7 @@ def run(args) -> int:
         'paper': {'table4': PAPER, 'reduction_pct': PAPER_REDUCTION_PCT},
         'cases': [{k: v for k, v in c_.items()} for c_ in cases],
         'reduction_pct': red,
+        'reduction_pct_after_first_cycle': red_ss,
         'paper_direction_reproduced': same_direction,
         'theta_amplitude_deg': m_cl.params['amplitude_deg'],
         'alternative_theta_44_1_deg': alt_cases,
