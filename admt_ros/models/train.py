@@ -1,0 +1,447 @@
+"""Train car body on an irregular track: passenger coach and freight wagon (pure core).
+
+Reduced linear multibody models (small motions about static equilibrium, REP 103 axes:
+x along the track in the running direction, y left, z up), assembled by
+:mod:`admt_ros.models.train_mbs` and stepped by exact discretisation. See docs/train.md
+for the model, the reading of the garbled Tables 3-4 and the source of every default.
+
+* passenger: car body (y, z, roll, pitch, yaw), two bogie frames (y, z, roll, pitch,
+  yaw), four wheelsets (y, z, roll); primary (per axle box) and secondary (per air
+  spring) springs and dampers; each wheel sits on the rail through the track stiffness
+  and damping of Table 3 (vertical at each rail, lateral at each rail); 27 DOF.
+* freight: car body (y, z, roll, pitch, yaw), two bolsters (y, z, roll), four side
+  frames (y, z, pitch), four wheelsets (y, z, roll): three-piece 18-100 bogies with
+  spring sets and smoothed-Coulomb friction wedges between bolster and side frames,
+  stiff axle-box contacts (Table 4), centre plate/side bearings; 33 DOF.
+
+Excitation: the FRA irregularity (vertical profile, alignment, cross-level) sampled at
+each wheelset, wheelset i at track position s_i(t) = v t - (x_front - x_i), i.e. with
+the delays the wheelbase and bogie spacing give at speed v. Outputs: accelerations of
+the car-body floor over the front bogie, at the centre and over the rear bogie
+(``imu_front``, ``imu_centre``, ``imu_rear``; kind 'imu', m/s^2).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..core.interfaces import MarkerSpec, ModelError, Output, PlantModel
+from ..core.params import Param, ParameterError
+from . import track as trk
+from .train_mbs import LinearMBS, StateSpace, advance, run_block
+
+G = 9.81
+VEHICLES = ('passenger', 'freight')
+MAX_DT = 0.005          # IMU outputs at >= 200 Hz
+
+# -- parameters -----------------------------------------------------------------------
+# Defaults: Table 3 / Table 4 of the paper where given (corrected readings in docs/train.md),
+# otherwise the literature source named in the description (and in config/train.yaml).
+
+
+def _p(name, default, desc, units='', **kw):
+    t = 'float_array' if isinstance(default, (list, tuple)) else 'float'
+    kw.setdefault('min', 0.0)
+    return Param(name, default, desc, units, type=t, **kw)
+
+
+PASSENGER = (
+    _p('passenger.carbody_mass', 33250.0, 'car body mass (Table 3)', 'kg', exclusive_min=True),
+    _p('passenger.carbody_inertia', [56.8e3, 1970e3, 1970e3], 'car body Ixx, Iyy, Izz (Manchester benchmark vehicle 1, Iwnicki 1999)', 'kg m^2', length=3, exclusive_min=True),
+    _p('passenger.bogie_mass', 2296.3, 'bogie frame mass (Table 3 prints 22963: decimal point lost)', 'kg', exclusive_min=True),
+    _p('passenger.bogie_inertia', [1722.0, 1476.0, 3067.0], 'bogie frame Ixx, Iyy, Izz (Manchester benchmark vehicle 1)', 'kg m^2', length=3, exclusive_min=True),
+    _p('passenger.wheelset_mass', 2150.0, 'wheelset mass (Table 3)', 'kg', exclusive_min=True),
+    _p('passenger.wheelset_roll_inertia', 1120.0, 'wheelset roll inertia Ixx (Manchester benchmark vehicle 1)', 'kg m^2', exclusive_min=True),
+    _p('passenger.wheel_radius', 0.46, 'wheel radius (Table 3)', 'm', exclusive_min=True),
+    _p('passenger.primary_stiffness', [4.08e7, 4.56e6, 1.40e6], 'primary kx, ky, kz per axle box (Table 3)', 'N/m', length=3),
+    _p('passenger.primary_damping', [0.0, 0.0, 4.0e3], 'primary cx, cy, cz per axle box (Manchester benchmark vehicle 1: 4 kN s/m vertical)', 'N s/m', length=3),
+    _p('passenger.secondary_stiffness', [3.5e5, 3.5e5, 4.275e5], 'secondary kx, ky, kz per air spring (Table 3; kz = 1.71e6/4: Table 3 gives the total of the four springs)', 'N/m', length=3),
+    _p('passenger.secondary_damping', [0.0, 1.6e4, 2.0e4], 'secondary cx, cy, cz per air spring position (cy: one 32 kN s/m lateral damper per bogie split over 2 positions; cz 20 kN s/m; typical coach values, Iwnicki 2006 handbook)', 'N s/m', length=3),
+    _p('passenger.track_stiffness', [18e6, 44e6], 'track lateral, vertical stiffness under each wheel (Table 3)', 'N/m', length=2, exclusive_min=True),
+    _p('passenger.track_damping', [1e5, 4e5], 'track lateral, vertical damping under each wheel (Table 3)', 'N s/m', length=2),
+    _p('passenger.bogie_semi_spacing', 9.5, 'half the distance between bogie centres (Manchester benchmark vehicle 1)', 'm', exclusive_min=True),
+    _p('passenger.semi_wheelbase', 1.28, 'half the bogie wheelbase (Manchester benchmark vehicle 1)', 'm', exclusive_min=True),
+    _p('passenger.contact_semi_spacing', 0.75, 'half the lateral distance of the wheel-rail contacts (standard gauge)', 'm', exclusive_min=True),
+    _p('passenger.primary_semi_spacing', 1.0, 'half the lateral distance of the axle-box springs', 'm', exclusive_min=True),
+    _p('passenger.secondary_semi_spacing', 1.0, 'half the lateral distance of the air springs', 'm', exclusive_min=True),
+    _p('passenger.carbody_cg_height', 1.8, 'car body CoG above the rail head', 'm', exclusive_min=True),
+    _p('passenger.bogie_cg_height', 0.6, 'bogie frame CoG above the rail head', 'm', exclusive_min=True),
+    _p('passenger.secondary_height', 0.9, 'air spring (secondary) height above the rail head', 'm', exclusive_min=True),
+    _p('passenger.floor_height', 1.2, 'car body floor (IMU) above the rail head', 'm', exclusive_min=True),
+)
+
+FREIGHT = (
+    _p('freight.carbody_mass', 90000.0, 'car body mass, loaded (Table 4)', 'kg', exclusive_min=True),
+    _p('freight.carbody_inertia', [1.19e5, 1.25e6, 1.28e6], 'car body Ixx, Iyy, Izz: uniform box 12.7 x 3.1 x 2.5 m of 90 t (estimate, no source)', 'kg m^2', length=3, exclusive_min=True),
+    _p('freight.bolster_mass', 596.2, 'bolster mass (Table 4)', 'kg', exclusive_min=True),
+    _p('freight.bolster_roll_inertia', 310.0, 'bolster roll inertia: slender bar of 2.5 m (estimate)', 'kg m^2', exclusive_min=True),
+    _p('freight.sideframe_mass', 526.3, 'side frame mass with springs (Table 4)', 'kg', exclusive_min=True),
+    _p('freight.sideframe_pitch_inertia', 253.0, 'side frame pitch inertia: slender bar of 2.4 m (estimate)', 'kg m^2', exclusive_min=True),
+    _p('freight.wedge_mass', 21.6, 'friction wedge mass (Table 4; wedge inertia ignored as in the paper, mass lumped into the bolster)', 'kg'),
+    _p('freight.wheelset_mass', 1250.0, 'wheelset mass (RU1-950 wheelset, Orlova & Boronenko 2006)', 'kg', exclusive_min=True),
+    _p('freight.wheelset_roll_inertia', 700.0, 'wheelset roll inertia (m r_g^2, r_g = 0.75 m; estimate)', 'kg m^2', exclusive_min=True),
+    _p('freight.wheel_radius', 0.475, 'wheel radius (Table 4)', 'm', exclusive_min=True),
+    _p('freight.spring_stiffness', [6.43e5, 6.32e5], 'lateral, vertical stiffness of one (double) spring (Table 4)', 'N/m', length=2),
+    Param('freight.springs_per_set', 7, 'double springs per spring set (18-100 bogie: 7)', '', type='int', min=1),
+    Param('freight.wedge_springs_per_set', 2, 'double springs of a set that carry the two wedges (18-100: 2)', '', type='int', min=0),
+    _p('freight.wedge_mu', 0.3, 'wedge friction coefficient (Table 4)', ''),
+    _p('freight.wedge_angle', 45.0, 'wedge angle from the vertical (18-100: 45 deg)', 'deg', exclusive_min=True, max=89.0),
+    _p('freight.wedge_lateral_factor', 1.0, 'lateral wedge friction force as a fraction of the vertical one (assumption)', ''),
+    _p('freight.friction_velocity', 0.01, 'smoothing velocity v_eps of the Coulomb law F0 tanh(v/v_eps)', 'm/s', exclusive_min=True),
+    _p('freight.axlebox_stiffness', 1e8, 'axle-box contact stiffness, vertical and lateral (Table 4)', 'N/m', exclusive_min=True),
+    _p('freight.axlebox_damping', 3e4, 'axle-box contact damping (Table 4)', 'N s/m'),
+    _p('freight.centre_plate_stiffness', 1e8, 'centre plate / side bearing contact stiffness (taken = axle-box contact, Table 4)', 'N/m', exclusive_min=True),
+    _p('freight.centre_plate_damping', 3e4, 'centre plate contact damping (taken = axle-box contact)', 'N s/m'),
+    _p('freight.track_stiffness', [18e6, 44e6], 'track lateral, vertical stiffness under each wheel (Table 3; Table 4 gives none)', 'N/m', length=2, exclusive_min=True),
+    _p('freight.track_damping', [1e5, 4e5], 'track lateral, vertical damping under each wheel (Table 3)', 'N s/m', length=2),
+    _p('freight.bogie_semi_spacing', 4.325, 'half the bogie centre distance (4-axle gondola 12-132: 8.65 m)', 'm', exclusive_min=True),
+    _p('freight.semi_wheelbase', 0.925, 'half the 18-100 wheelbase of 1.85 m', 'm', exclusive_min=True),
+    _p('freight.contact_semi_spacing', 0.75, 'half the lateral distance of the wheel-rail contacts', 'm', exclusive_min=True),
+    _p('freight.spring_set_semi_spacing', 1.018, 'half the lateral distance of the spring sets / side frames (18-100: 2.036 m)', 'm', exclusive_min=True),
+    _p('freight.side_bearing_semi_spacing', 0.762, 'half the side-bearing spacing (body roll support on the bolster)', 'm', exclusive_min=True),
+    _p('freight.carbody_cg_height', 2.0, 'loaded car body CoG above the rail head (estimate)', 'm', exclusive_min=True),
+    _p('freight.centre_plate_height', 0.8, 'centre plate height above the rail head', 'm', exclusive_min=True),
+    _p('freight.bolster_cg_height', 0.65, 'bolster CoG height', 'm', exclusive_min=True),
+    _p('freight.spring_set_height', 0.5, 'spring set / wedge height', 'm', exclusive_min=True),
+    _p('freight.sideframe_cg_height', 0.48, 'side frame CoG height', 'm', exclusive_min=True),
+    _p('freight.floor_height', 1.3, 'wagon floor (IMU) above the rail head', 'm', exclusive_min=True),
+)
+
+COMMON = (
+    Param('vehicle', 'passenger', 'vehicle model', '', type='str', choices=VEHICLES),
+    Param('speed', 50.0, 'running speed v', 'm/s', min=0.0, exclusive_min=True, max=150.0),
+    Param('track_class', 5, 'US FRA track class of Table 5 (1 worst ... 6 best)', '', type='int', choices=(1, 2, 3, 4, 5, 6)),
+    Param('wavelength_band', [1.524, 304.8], 'irregularity wavelength band [min, max] (FRA limits)', 'm', type='float_array', length=2, min=0.0, exclusive_min=True),
+    Param('psd_k', 0.25, 'factor k of the FRA PSD form (0.25 in the vehicle-track literature)', '', min=0.0, exclusive_min=True),
+    Param('irregularities', ['vertical', 'alignment', 'crosslevel'], 'irregularity channels applied', '', type='str_array'),
+    Param('track_seed', 0, 'random seed of the irregularity phases', '', type='int', min=0),
+    Param('track_length', 20000.0, 'length of the generated (periodic) track', 'm', exclusive_min=True, min=0.0),
+    Param('track_ds', 0.0, 'track grid step (0: min(0.25 m, shortest wavelength / 8))', 'm'),
+    Param('lead_in', 50.0, 'irregularity faded in over the first metres (start in equilibrium)', 'm'),
+    Param('profile_csv', '', 'measured profile CSV (s, vertical, alignment, crosslevel in m); empty: FRA', '', type='str'),
+    Param('imu_gravity', False, 'add gravity as an accelerometer senses it (REP 145 specific force)', '', type='bool'),
+)
+
+
+class TrainPlant(PlantModel):
+    """Passenger coach or freight wagon on an FRA-class irregular track."""
+
+    kind = 'train'
+    PARAMS = COMMON + PASSENGER + FREIGHT
+    MASS_PARAMS = ('passenger.carbody_mass', 'freight.carbody_mass')
+    default_dt = 0.002
+    IMU_NAMES = ('imu_front', 'imu_centre', 'imu_rear')
+
+    def __init__(self, **params):
+        super().__init__(**params)
+        p = self.params
+        self.vehicle = p['vehicle']
+        self.speed = p['speed']
+        band = trk.check_band(p['wavelength_band'])
+        for ch in p['irregularities']:
+            if ch not in trk.CHANNELS:
+                raise ParameterError('irregularities', f'entries must be among {", ".join(trk.CHANNELS)} (got {ch!r})')
+        self.band = band
+        ds = p['track_ds'] or min(0.25, band[0] / 8.0)
+        if p['profile_csv']:
+            self.track = trk.load_csv(p['profile_csv'], lead_in=p['lead_in'])
+        else:
+            self.track = trk.generate(p['track_class'], length=p['track_length'], ds=ds, band=band,
+                                      k=p['psd_k'], seed=p['track_seed'], lead_in=p['lead_in'],
+                                      channels=tuple(p['irregularities']))
+        sub = {k.split('.', 1)[1]: v for k, v in p.items() if k.startswith(self.vehicle + '.')}
+        self.vp = sub
+        mbs = LinearMBS()
+        if self.vehicle == 'passenger':
+            self._build_passenger(mbs, sub)
+        else:
+            self._build_freight(mbs, sub)
+        self.mbs = mbs
+        self.ss = StateSpace(mbs, v_eps=sub.get('friction_velocity', 0.01))
+        self.n = mbs.n
+        self.joint_names = tuple(mbs.coordinate_names())
+        self.input_names = tuple(e.label for e in mbs.elements if e.kind == 'actuator')
+        self.nu = len(self.input_names)
+        self._output_matrices()
+        self.check_dt(self.default_dt)
+        self._disc = self.ss.discretise(self.default_dt)
+        self._wcache = (None, None)
+
+    # -- geometry ---------------------------------------------------------------------
+    def _track_rails(self, mbs, ws, xw, b0, kt, ct, iw):
+        """Wheel-rail contacts of wheelset ws (index iw) at x = xw."""
+        nw = 3 * 4
+        hz_l = np.zeros(nw)
+        hz_r = np.zeros(nw)
+        hy = np.zeros(nw)
+        hz_l[3 * iw + 0], hz_l[3 * iw + 2] = 1.0, 0.5       # left rail = profile + crosslevel/2
+        hz_r[3 * iw + 0], hz_r[3 * iw + 2] = 1.0, -0.5
+        hy[3 * iw + 1] = 1.0
+        for side, hz in ((1, hz_l), (-1, hz_r)):
+            pt = (xw, side * b0, 0.0)
+            mbs.rail(ws, pt, 'z', hz, kt[1], ct[1], label=f'{ws.name}_rail_z')
+            mbs.rail(ws, pt, 'y', hy, kt[0], ct[0], label=f'{ws.name}_rail_y')
+
+    def _build_passenger(self, mbs, P):
+        mbs.set_inputs(12)
+        a, bw, b0 = P['bogie_semi_spacing'], P['semi_wheelbase'], P['contact_semi_spacing']
+        d1, d2 = P['primary_semi_spacing'], P['secondary_semi_spacing']
+        hc, hb, hs, r0 = P['carbody_cg_height'], P['bogie_cg_height'], P['secondary_height'], P['wheel_radius']
+        body = mbs.body('carbody', P['carbody_mass'], P['carbody_inertia'], (0, 0, hc),
+                        ('y', 'z', 'roll', 'pitch', 'yaw'), size=(2 * a + 6.0, 2.9, 2.6))
+        self.carbody = body
+        bogies, wheelsets, xs = [], [], []
+        for i, xb in enumerate((a, -a)):
+            bg = mbs.body(f'bogie{i + 1}', P['bogie_mass'], P['bogie_inertia'], (xb, 0, hb),
+                          ('y', 'z', 'roll', 'pitch', 'yaw'), size=(2 * bw + 0.8, 2.2, 0.4))
+            bogies.append(bg)
+            for j, xw in enumerate((xb + bw, xb - bw)):
+                ws = mbs.body(f'wheelset{2 * i + j + 1}', P['wheelset_mass'],
+                              (P['wheelset_roll_inertia'], 1.0, 1.0), (xw, 0, r0), ('y', 'z', 'roll'),
+                              size=(2 * r0, 2 * b0, 2 * r0))
+                wheelsets.append(ws)
+                xs.append(xw)
+        k1, c1 = P['primary_stiffness'], P['primary_damping']
+        k2, c2 = P['secondary_stiffness'], P['secondary_damping']
+        for iw, ws in enumerate(wheelsets):
+            bg = bogies[iw // 2]
+            xw = xs[iw]
+            for side in (1, -1):
+                y = side * d1
+                mbs.spring(ws, (xw, y, r0), bg, (xw, y, hb), 'x', k1[0], c1[0], 'primary_x')
+                mbs.spring(ws, (xw, y, r0), bg, (xw, y, r0), 'y', k1[1], c1[1], 'primary_y')
+                mbs.spring(ws, (xw, y, r0), bg, (xw, y, r0), 'z', k1[2], c1[2], 'primary_z')
+            self._track_rails(mbs, ws, xw, b0, P['track_stiffness'], P['track_damping'], iw)
+        for ib, bg in enumerate(bogies):
+            xb = bg.cog[0]
+            for side in (1, -1):
+                y = side * d2
+                mbs.spring(bg, (xb, y, hb), body, (xb, y, hc), 'x', k2[0], c2[0], 'secondary_x')
+                mbs.spring(bg, (xb, y, hs), body, (xb, y, hs), 'y', k2[1], c2[1], 'secondary_y')
+                mbs.spring(bg, (xb, y, hs), body, (xb, y, hs), 'z', k2[2], c2[2], 'secondary_z')
+            name = 'front' if ib == 0 else 'rear'
+            mbs.actuator(bg, (xb, 0, hs), body, (xb, 0, hs), 'z', f'secondary_{name}_z')
+            mbs.actuator(bg, (xb, 0, hs), body, (xb, 0, hs), 'y', f'secondary_{name}_y')
+        self.bogies, self.wheelsets = bogies, wheelsets
+        self.frames = []
+        self.wheelset_x = np.array(xs)
+        self.bogie_x = np.array([a, -a])
+        self.floor_height = P['floor_height']
+        self.carbody_half_length = a + 3.0
+
+    def _build_freight(self, mbs, P):
+        mbs.set_inputs(12)
+        a, bw, b0 = P['bogie_semi_spacing'], P['semi_wheelbase'], P['contact_semi_spacing']
+        ds, dsb = P['spring_set_semi_spacing'], P['side_bearing_semi_spacing']
+        hc, hcp, hbo = P['carbody_cg_height'], P['centre_plate_height'], P['bolster_cg_height']
+        hss, hsf, r0 = P['spring_set_height'], P['sideframe_cg_height'], P['wheel_radius']
+        body = mbs.body('carbody', P['carbody_mass'], P['carbody_inertia'], (0, 0, hc),
+                        ('y', 'z', 'roll', 'pitch', 'yaw'), size=(2 * a + 4.0, 3.1, 2.5))
+        self.carbody = body
+        nset = P['springs_per_set']
+        ky, kz = P['spring_stiffness'][0] * nset, P['spring_stiffness'][1] * nset
+        mbolster = P['bolster_mass'] + 4 * P['wedge_mass']     # 2 wedges per side
+        # static load on one spring set, wedge normal and friction forces (docs/train.md)
+        p_set = (P['carbody_mass'] / 4.0 + mbolster / 2.0) * G
+        q_wedges = p_set * P['wedge_springs_per_set'] / nset
+        f0_z = P['wedge_mu'] * q_wedges / math.tan(math.radians(P['wedge_angle']))
+        f0_y = f0_z * P['wedge_lateral_factor']
+        self.wedge_force = (f0_z, f0_y, p_set)
+        kab, cab = P['axlebox_stiffness'], P['axlebox_damping']
+        kcp, ccp = P['centre_plate_stiffness'], P['centre_plate_damping']
+        bogies, frames, wheelsets, xs = [], [], [], []
+        for i, xb in enumerate((a, -a)):
+            bo = mbs.body(f'bolster{i + 1}', mbolster, (P['bolster_roll_inertia'], 1.0, 1.0),
+                          (xb, 0, hbo), ('y', 'z', 'roll'), size=(0.4, 2.5, 0.3))
+            bogies.append(bo)
+            for side in (1, -1):
+                y = side * dsb
+                mbs.spring(bo, (xb, y, hcp), body, (xb, y, hcp), 'z', kcp / 2, ccp / 2, 'centre_plate_z')
+            mbs.spring(bo, (xb, 0, hcp), body, (xb, 0, hcp), 'y', kcp, ccp, 'centre_plate_y')
+            sfs = []
+            for side, tag in ((1, 'L'), (-1, 'R')):
+                y = side * ds
+                sf = mbs.body(f'sideframe{i + 1}{tag}', P['sideframe_mass'], (1.0, P['sideframe_pitch_inertia'], 1.0),
+                              (xb, y, hsf), ('y', 'z', 'pitch'), size=(2 * bw + 0.6, 0.2, 0.35))
+                sfs.append(sf)
+                frames.append(sf)
+                mbs.spring(sf, (xb, y, hss), bo, (xb, y, hss), 'z', kz, 0.0, 'spring_set_z')
+                mbs.spring(sf, (xb, y, hss), bo, (xb, y, hss), 'y', ky, 0.0, 'spring_set_y')
+                mbs.friction(sf, (xb, y, hss), bo, (xb, y, hss), 'z', f0_z, 'wedge_z')
+                if f0_y > 0:
+                    mbs.friction(sf, (xb, y, hss), bo, (xb, y, hss), 'y', f0_y, 'wedge_y')
+            name = 'front' if i == 0 else 'rear'
+            mbs.actuator(bo, (xb, 0, hcp), body, (xb, 0, hcp), 'z', f'secondary_{name}_z')
+            mbs.actuator(bo, (xb, 0, hcp), body, (xb, 0, hcp), 'y', f'secondary_{name}_y')
+            for j, xw in enumerate((xb + bw, xb - bw)):
+                iw = 2 * i + j
+                ws = mbs.body(f'wheelset{iw + 1}', P['wheelset_mass'], (P['wheelset_roll_inertia'], 1.0, 1.0),
+                              (xw, 0, r0), ('y', 'z', 'roll'), size=(2 * r0, 2 * b0, 2 * r0))
+                wheelsets.append(ws)
+                xs.append(xw)
+                for sf in sfs:
+                    y = sf.cog[1]
+                    mbs.spring(ws, (xw, y, r0), sf, (xw, y, r0), 'z', kab, cab, 'axlebox_z')
+                    mbs.spring(ws, (xw, y, r0), sf, (xw, y, r0), 'y', kab, cab, 'axlebox_y')
+                self._track_rails(mbs, ws, xw, b0, P['track_stiffness'], P['track_damping'], iw)
+        self.bogies, self.frames, self.wheelsets = bogies, frames, wheelsets
+        self.wheelset_x = np.array(xs)
+        self.bogie_x = np.array([a, -a])
+        self.floor_height = P['floor_height']
+        self.carbody_half_length = a + 2.0
+
+    def _output_matrices(self):
+        n = self.n
+        ss = self.ss
+        body = self.carbody
+        rows = []
+        for xp in (self.bogie_x[0], 0.0, self.bogie_x[1]):
+            J = self.mbs.point_jacobian(body, (xp, 0.0, self.floor_height))
+            rows.append(J)
+        J = np.vstack(rows)                                 # (9, n): x,y,z of 3 points
+        acc_x = np.hstack([-ss.Minv @ ss.K, -ss.Minv @ ss.C])  # q'' from the state
+        self.C_acc = J @ acc_x
+        self.D_acc = J @ ss.Bu[n:] if self.nu else np.zeros((9, 0))   # Bu is already M^-1 Bu
+        for name, B in (('track', ss.B0[n:]), ('track rate', ss.B1[n:]), ('friction', ss.Bf[n:])):
+            if B.size and np.max(np.abs(J @ B)) > 0:
+                raise RuntimeError(f'car body acceleration has a direct {name} feed-through')
+        i_roll = body.offset + body.dofs.index('roll')
+        i_pitch = body.offset + body.dofs.index('pitch')
+        self._i_roll, self._i_pitch = i_roll, i_pitch
+
+    # -- checks --------------------------------------------------------------------------
+    def check_dt(self, dt: float) -> None:
+        """Refuse a control period the track band / IMU rate cannot live with."""
+        if dt > MAX_DT:
+            raise ParameterError('dt', f'must be <= {MAX_DT:g} s so the IMU outputs reach 200 Hz (got {dt:g})')
+        fmax = self.speed / self.band[0]
+        if fmax >= 0.5 / dt:
+            raise ParameterError('wavelength_band', f'shortest wavelength {self.band[0]:g} m at {self.speed:g} m/s '
+                                 f'is {fmax:.1f} Hz, above the Nyquist frequency {0.5 / dt:.1f} Hz of dt = {dt:g} s')
+        if self.band[0] < 2 * self.track.ds:
+            raise ParameterError('wavelength_band', f'shortest wavelength {self.band[0]:g} m is below twice the track grid step {self.track.ds:g} m')
+
+    def _disc_for(self, dt):
+        d = self._disc
+        if abs(d.dt - dt) > 1e-12:
+            self.check_dt(dt)
+            d = self._disc = self.ss.discretise(dt)
+        return d
+
+    # -- excitation ------------------------------------------------------------------
+    def wheel_positions(self, t):
+        """Track position of each wheelset at time(s) t: (..., 4)."""
+        t = np.asarray(t, dtype=float)
+        delay = self.wheelset_x[0] - self.wheelset_x
+        return self.speed * t[..., None] - delay
+
+    def excitation(self, t) -> np.ndarray:
+        """Track inputs w at time(s) t: (..., 12) = per wheelset [profile, alignment, crosslevel]."""
+        s = self.wheel_positions(t)
+        ch = self.track.sample(s)                   # (3, ..., 4)
+        w = np.moveaxis(ch, 0, -1)                  # (..., 4, 3)
+        return w.reshape(w.shape[:-2] + (12,))
+
+    # -- PlantModel --------------------------------------------------------------------
+    def initial_state(self) -> np.ndarray:
+        return np.zeros(2 * self.n + self.nu)
+
+    def step(self, t, x, u, dt):
+        d = self._disc_for(dt)
+        u = np.asarray(u, dtype=float).reshape(self.nu)
+        if not np.all(np.isfinite(u)):
+            raise ModelError('non-finite actuator command')
+        tc, wc = self._wcache
+        w0 = wc if tc == t else self.excitation(t)
+        t1 = (int(round(t * 1e9)) + int(round(dt * 1e9))) * 1e-9   # = t_of(k + 1)
+        w1 = self.excitation(t1)
+        self._wcache = (t1, w1)
+        xs = advance(d, np.ascontiguousarray(x[:2 * self.n]), w0, w1, u)
+        return np.concatenate([xs, u])
+
+    def measure(self, x):
+        return x[:self.n].copy(), x[self.n:2 * self.n].copy()
+
+    def accelerations(self, X) -> np.ndarray:
+        """(..., 3, 3) floor accelerations [point (front, centre, rear), axis (x, y, z)]."""
+        X = np.asarray(X, dtype=float)
+        a = X[..., :2 * self.n] @ self.C_acc.T
+        if self.nu:
+            a = a + X[..., 2 * self.n:] @ self.D_acc.T
+        a = a.reshape(X.shape[:-1] + (3, 3))
+        if self.params['imu_gravity']:
+            a = a.copy()
+            a[..., 2] += G
+            a[..., 1] += G * X[..., self._i_roll][..., None]
+            a[..., 0] -= G * X[..., self._i_pitch][..., None]
+        return a
+
+    def outputs(self, t, x):
+        a = self.accelerations(x)
+        return {name: Output('imu', a[i], ('x', 'y', 'z'), frame='carbody')
+                for i, name in enumerate(self.IMU_NAMES)}
+
+    def diagnostics(self, t, x):
+        s = float(self.speed * t)
+        w = self.excitation(t)
+        return {'track_position': s, 'profile_front': float(w[0]), 'alignment_front': float(w[1]),
+                'crosslevel_front': float(w[2])}
+
+    def markers(self, t, x):
+        q = x[:self.n]
+        out = []
+        s = self.speed * t
+        for i, b in enumerate([self.carbody] + list(self.bogies) + list(self.frames) + list(self.wheelsets)):
+            vals = dict(zip(b.dofs, q[b.offset:b.offset + len(b.dofs)]))
+            pos = np.array([b.cog[0] + s, b.cog[1] + vals.get('y', 0.0), b.cog[2] + vals.get('z', 0.0)])
+            quat = _small_quat(vals.get('roll', 0.0), vals.get('pitch', 0.0), vals.get('yaw', 0.0))
+            if b.name.startswith('wheelset'):
+                # axle along y: rotate the cylinder's z axis onto y, then the wheelset roll
+                qa = _quat_mul(_small_quat(vals.get('roll', 0.0), 0.0, 0.0), (math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)))
+                out.append(MarkerSpec('wheelsets', i, 'cylinder', pos[None], scale=(b.size[0], b.size[0], b.size[1]),
+                                      color=(0.3, 0.3, 0.3, 1.0), orientation=qa))
+            else:
+                color = (0.2, 0.5, 0.9, 0.8) if b.name == 'carbody' else (0.8, 0.4, 0.1, 1.0)
+                out.append(MarkerSpec('bodies', i, 'cube', pos[None], scale=tuple(b.size), color=color,
+                                      orientation=quat))
+        return out
+
+    # -- batch fast path ----------------------------------------------------------------
+    def simulate_fast(self, duration: float, dt: float | None = None, u=None):
+        """The whole run in one compiled loop (same discretisation and inputs as ``step``).
+
+        Returns dict with ``t`` (N,), ``x`` (N, nx), ``acc`` (N, 3, 3) floor accelerations.
+        """
+        from ..core.sim import dt_to_ns, t_of
+        dt_ns = dt_to_ns(self.default_dt if dt is None else dt)
+        n_steps = int(round(duration * 1e9 / dt_ns))
+        dt_s = dt_ns * 1e-9
+        d = self._disc_for(dt_s)
+        k = np.arange(n_steps + 1)
+        t = (k * dt_ns) * 1e-9
+        assert t_of(n_steps, dt_ns) == t[-1]
+        W = self.excitation(t)
+        U = np.zeros((n_steps + 1, self.nu)) if u is None else np.broadcast_to(np.asarray(u, float), (n_steps + 1, self.nu))
+        X = run_block(d, np.zeros(2 * self.n), W, U)
+        Xf = np.hstack([X, np.vstack([np.zeros((1, self.nu)), U[:-1]])]) if self.nu else X
+        return {'t': t, 'x': Xf, 'acc': self.accelerations(Xf)}
+
+    def natural_frequencies(self):
+        f, _ = self.ss.modes()
+        return f
+
+
+def _small_quat(roll, pitch, yaw):
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
+
+
+def _quat_mul(a, b):
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by, aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw, aw * bw - ax * bx - ay * by - az * bz)
