@@ -183,9 +183,17 @@ def list_scenarios() -> list[str]:
 
 # --- building the pure objects ----------------------------------------------------------
 
+# plant-node parameters (admt_ros.ros.plant_node.NODE_PARAMS) a scenario may set beside the
+# model's own; the batch path drops them (e.g. the four-bar's wait_for_command: false)
+PLANT_NODE_KEYS = ('time_mode', 'dt', 'duration', 'real_time_factor', 'wait_for_command', 'wait_for_subscribers',
+                   'lockstep_resend', 'command_timeout', 'marker_period', 'diagnostics_period', 'publish_clock',
+                   'exit_on_end')
+
+
 def build_plant(s: Scenario):
     cls = registry.plant_class(s.plant.kind)
-    return cls(**s.plant.resolved_params(s.plant_node))
+    params = s.plant.resolved_params(s.plant_node)
+    return cls(**{k: v for k, v in params.items() if k not in PLANT_NODE_KEYS})
 
 
 def controller_model_params(plant_params: dict, model_overrides: dict, mass_scale: float, plant_cls) -> dict:
