@@ -293,8 +293,8 @@ class BagReader:
                 r = make_reader(fh)
                 try:
                     it = r.iter_messages(topics=None if sel is None else list(sel),
-                                         start_time=start_ns,
-                                         end_time=None if end_ns is None else end_ns + 1)
+                                         starting_at=start_ns,
+                                         ending_before=None if end_ns is None else end_ns + 1)
                     for sc, ch, m in it:
                         yield RawMessage(ch.topic, sc.name if sc else '', m.log_time,
                                          m.publish_time, m.data, m.sequence)

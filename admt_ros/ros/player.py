@@ -165,10 +165,16 @@ class BagPlayer(Node):
 
     # ------------------------------------------------------------------ play loop
     def _wait_subscribers(self):
+        end = time.monotonic() + self.cfg['subscriber_timeout']
+        if self.cfg['ack_topic']:
+            while self._ack_sub is None and time.monotonic() < end and not self._stop.is_set():
+                time.sleep(0.01)
+            if self._ack_sub is None:
+                self.get_logger().warning(f'ack topic {self.cfg["ack_topic"]} not on the graph; '
+                                          'playing without acknowledgements')
         n = self.cfg['wait_for_subscribers']
         if not n:
             return
-        end = time.monotonic() + self.cfg['subscriber_timeout']
         while time.monotonic() < end and not self._stop.is_set():
             if all(p.get_subscription_count() >= n for p in self.pubs.values()):
                 return

@@ -1,0 +1,356 @@
+"""Recorder / player / live analysis on the ROS graph (harness runs, isolated domains)."""
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from admt_ros.bag.reader import BagReader  # noqa: E402
+from admt_ros.harness import graph_spec, node_command, run_scenario  # noqa: E402
+
+SCEN = 'continuum_circle_smbsc'
+DUR = 0.05
+
+
+def _decoded(d, topic):
+    r = BagReader(d)
+    return [(m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec, m)
+            for _, m in r.decoded(topics=[topic])]
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    d = tmp_path_factory.mktemp('rec') / 'bag'
+    res = run_scenario(SCEN, mode='inprocess', duration=DUR, record_dir=d)
+    return d, res
+
+
+def test_harness_run_recorded_completely(recorded):
+    d, res = recorded
+    r = BagReader(d)
+    assert not r.problems and r.metadata['message_count'] == r.message_count
+    for topic, msgs in res.messages.items():
+        assert r.topics[topic].message_count == len(msgs), topic
+    for topic in ('/continuum/joint_states', '/continuum/effort_command'):
+        bag = _decoded(d, topic)
+        got = [(t, list(m.position), list(m.effort)) for t, m in bag]
+        want = [(t, list(m.position), list(m.effort)) for t, m in res.messages[topic]]
+        assert got == want                   # every float identical, same order
+    ref = _decoded(d, '/continuum/reference')
+    assert [list(m.points[0].positions) for _, m in ref] == \
+        [list(m.points[0].positions) for _, m in res.messages['/continuum/reference']]
+    js = next(m for m in BagReader(d).messages(topics=['/continuum/joint_states']))
+    assert js.publish_time == 0 and js.log_time > 1.6e18        # sim stamp / receive wall time
+
+
+def test_payload_bytes_identical_to_wire(ros_domain, tmp_path):
+    """An independent raw subscriber sees exactly the bytes the recorder stored."""
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import Imu, JointState
+
+    from admt_ros.ros.msgs import QOS
+    from admt_ros.ros.recorder import BagRecorder
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        node = rclpy.create_node('pub', context=ctx)
+        pj = node.create_publisher(JointState, '/w/joint_states', QOS)
+        pi = node.create_publisher(Imu, '/w/imu', QOS)
+        wire = {'/w/joint_states': [], '/w/imu': []}
+        node.create_subscription(JointState, '/w/joint_states', wire['/w/joint_states'].append, QOS, raw=True)
+        node.create_subscription(Imu, '/w/imu', wire['/w/imu'].append, QOS, raw=True)
+        rec = BagRecorder(output=tmp_path / 'bag', topics=['/w/joint_states', '/w/imu'], context=ctx)
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        ex.add_node(rec)
+        end = time.monotonic() + 10
+        while (pj.get_subscription_count() < 2 or pi.get_subscription_count() < 2) and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        js, imu = JointState(), Imu()
+        js.name = ['a', 'b']
+        for k in range(60):
+            js.header.stamp.sec, js.header.stamp.nanosec = k, 7
+            js.header.frame_id = 'x' * (k % 7)              # moves the alignment padding
+            js.position = [0.1 * k, -1.0]
+            imu.header.stamp.sec = k
+            imu.linear_acceleration.z = 9.81 + 0.01 * k
+            pj.publish(js)
+            pi.publish(imu)
+            end = time.monotonic() + 5
+            while (rec.counts['/w/joint_states'] < k + 1 or rec.counts['/w/imu'] < k + 1 or
+                   len(wire['/w/imu']) < k + 1) and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+        summary = rec.close()
+        ex.shutdown()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert summary['topics'] == {'/w/joint_states': 60, '/w/imu': 60} and not summary['dropped']
+    r = BagReader(tmp_path / 'bag')
+    for topic, sent in wire.items():
+        got = [m.data for m in r.messages(topics=[topic])]
+        assert got == [bytes(b) for b in sent]
+    pub_times = [m.publish_time for m in r.messages(topics=['/w/joint_states'])]
+    assert pub_times == [k * 1_000_000_000 + 7 for k in range(60)]
+
+
+def test_lockstep_runs_are_deterministic(recorded, tmp_path):
+    d1, _ = recorded
+    run_scenario(SCEN, mode='inprocess', duration=DUR, record_dir=tmp_path / 'b2')
+    r1, r2 = BagReader(d1), BagReader(tmp_path / 'b2')
+    for topic in ('/continuum/joint_states', '/continuum/effort_command', '/continuum/reference',
+                  '/continuum/end_effector', '/continuum/end_effector_reference', '/clock'):
+        p1 = [m.data for m in r1.messages(topics=[topic])]
+        p2 = [m.data for m in r2.messages(topics=[topic])]
+        assert len(p1) > 10 and p1 == p2, topic
+
+
+def test_sigkill_then_reindex(ros_domain, tmp_path):
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import JointState
+
+    from admt_ros.ros.msgs import QOS
+    bag = tmp_path / 'killed'
+    env = dict(os.environ)
+    proc = subprocess.Popen(node_command('bag_recorder') + [
+        '--ros-args', '-p', f'output:={bag}', '-p', "topics:=['/k/joint_states']",
+        '-p', 'flush_period:=0.1', '-p', 'chunk_size:=2048'],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    sent = []
+    try:
+        node = rclpy.create_node('killer', context=ctx)
+        pub = node.create_publisher(JointState, '/k/joint_states', QOS)
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        end = time.monotonic() + 20
+        while pub.get_subscription_count() < 1 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        assert pub.get_subscription_count() == 1, 'recorder never subscribed'
+        time.sleep(0.3)
+        m = JointState()
+        m.name = ['q']
+        for k in range(300):
+            m.header.stamp.sec = k
+            m.position = [float(k)]
+            pub.publish(m)
+            sent.append(k)
+            ex.spin_once(timeout_sec=0.003)
+        time.sleep(0.5)                          # > flush_period: chunks on disk
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(timeout=10)
+        ex.shutdown()
+    finally:
+        rclpy.shutdown(context=ctx)
+        if proc.poll() is None:
+            proc.kill()
+    assert not (bag / 'metadata.yaml').exists()
+    r = BagReader(bag)                           # opens without metadata.yaml, says what broke
+    assert any('killed_0.mcap' in p for p in r.problems)
+    before = [m.data for m in r.messages()]
+    assert len(before) > 200
+    out = subprocess.run([sys.executable, '-m', 'admt_ros.cli', 'bag', 'reindex', str(bag)],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert 'metadata.yaml written' in out.stdout
+    r2 = BagReader(bag)
+    assert not r2.problems and r2.metadata['message_count'] == len(before)
+    stamps = [m.header.stamp.sec for _, m in r2.decoded()]
+    assert stamps == sent[:len(stamps)]          # a complete prefix, in order
+
+
+def _controller_node(kind, ctx, ns='/continuum'):
+    from admt_ros.core import scenario as scn
+    from admt_ros.harness import _params_list
+    from admt_ros.ros.controller_node import ControllerNode
+    s = scn.load(SCEN)
+    spec = graph_spec(s, record=False, collect=False)
+    params = dict(spec.controller_params)
+    return ControllerNode(kind, namespace=ns, context=ctx, parameter_overrides=_params_list(params))
+
+
+def _replay_into_controller(bag, kind, out, domain):
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+
+    from admt_ros.ros.player import BagPlayer
+    from admt_ros.ros.recorder import BagRecorder
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    nodes = []
+    try:
+        ctrl = _controller_node(kind, ctx)
+        rec = BagRecorder(output=out, topics=['/continuum/effort_command'], context=ctx)
+        player = BagPlayer(bag, context=ctx, topics=['/continuum/joint_states'], fast=True,
+                           wait_for_subscribers=1, step_topic='/continuum/joint_states',
+                           ack_topic='/continuum/effort_command', ack_timeout=5.0)
+        nodes = [ctrl, rec, player]
+        ex = EventsExecutor(context=ctx)
+        for n in nodes:
+            ex.add_node(n)
+        end = time.monotonic() + 60
+        while not player.finished and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        t = time.monotonic() + 0.3
+        while time.monotonic() < t:
+            ex.spin_once(timeout_sec=0.02)
+        rec.close()
+        player.close()
+        ex.shutdown()
+        return player
+    finally:
+        for n in nodes:
+            n.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def test_replay_states_into_controllers(recorded, ros_domain, tmp_path):
+    d, res = recorded
+    p = _replay_into_controller(d, 'smbsc', tmp_path / 'smbsc', ros_domain)
+    assert p.ack_timeouts == 0
+    orig = {t: list(m.effort) for t, m in _decoded(d, '/continuum/effort_command')}
+    again = {t: list(m.effort) for t, m in _decoded(tmp_path / 'smbsc', '/continuum/effort_command')}
+    assert set(again) == set(orig)
+    # the same law on the same states gives the same commands (open-loop recomputation)
+    for t in orig:
+        assert np.allclose(again[t], orig[t], rtol=1e-12, atol=1e-12), t
+    p = _replay_into_controller(d, 'fl', tmp_path / 'fl', ros_domain)
+    fl = {t: np.array(m.effort) for t, m in _decoded(tmp_path / 'fl', '/continuum/effort_command')}
+    assert set(fl) == set(orig)
+    assert any(not np.allclose(fl[t], orig[t]) for t in orig)     # another law: other efforts
+
+
+def test_replay_into_live_analysis_node_matches_offline(recorded, ros_domain, tmp_path):
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+
+    from admt_ros.analysis.cli import analyze
+    from admt_ros.ros.analysis_node import AnalysisNode
+    from admt_ros.ros.player import BagPlayer
+    d, _ = recorded
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    diag = []
+    try:
+        an = AnalysisNode(context=ctx, period=0.2, report=str(tmp_path / 'live.json'))
+        from diagnostic_msgs.msg import DiagnosticArray
+        lis = rclpy.create_node('diag_listener', context=ctx)
+        lis.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
+        topics = ['/continuum/joint_states', '/continuum/reference', '/continuum/end_effector',
+                  '/continuum/end_effector_reference', '/continuum/effort_command']
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(an)
+        ex.add_node(lis)
+        player = BagPlayer(d, context=ctx, topics=topics, rate=5.0, wait_for_subscribers=1)
+        ex.add_node(player)
+        end = time.monotonic() + 60
+        while not player.finished and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        t = time.monotonic() + 0.5
+        while time.monotonic() < t:
+            ex.spin_once(timeout_sec=0.02)
+        live = an.close()
+        player.close()
+        ex.shutdown()
+    finally:
+        rclpy.shutdown(context=ctx)
+    offline, _ = analyze(d)
+    key = lambda e: (e['topic'], e['signal'])          # noqa: E731
+    lv = {key(e): e for e in live['tracking']}
+    assert len(lv) == len(offline['tracking']) > 0
+    for e in offline['tracking']:
+        assert lv[key(e)]['mse'] == pytest.approx(e['mse'], rel=1e-12, abs=1e-300)
+        assert lv[key(e)]['n_samples'] == e['n_samples']
+    assert (tmp_path / 'live.json').exists()
+    assert any(s.name.startswith('analysis: tracking') for a in diag for s in a.status)
+
+
+def test_subprocess_recorder_sigint_summary(tmp_path):
+    res = run_scenario(SCEN, mode='subprocess', duration=0.02, record_dir=tmp_path / 'sp')
+    assert res.returncodes['bag_recorder'] == 0
+    log = res.logs['bag_recorder']
+    assert 'bag_recorder: wrote' in log and '/continuum/joint_states: ' in log and 'DROPPED' not in log
+    r = BagReader(tmp_path / 'sp')
+    assert r.metadata is not None and not r.problems
+    for topic, msgs in res.messages.items():
+        assert r.topics[topic].message_count == len(msgs), topic
+
+
+def test_player_pause_step_resume_and_cli_remap(recorded, ros_domain, tmp_path):
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import Trigger
+
+    from admt_ros.ros.msgs import QOS
+    from admt_ros.ros.player import BagPlayer
+    d, res = recorded
+    n_js = len(res.messages['/continuum/joint_states'])
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    got, remapped = [], []
+    try:
+        lis = rclpy.create_node('listener', context=ctx)
+        lis.create_subscription(JointState, '/continuum/joint_states', got.append, QOS)
+        lis.create_subscription(JointState, '/replayed/js', remapped.append, QOS)
+        player = BagPlayer(d, context=ctx, topics=['/continuum/joint_states'], start_paused=True,
+                           wait_for_subscribers=1, rate=20.0)
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(lis)
+        ex.add_node(player)
+        cli = {n: lis.create_client(Trigger, f'/bag_player/{n}') for n in ('step', 'resume', 'pause')}
+
+        def call(name):
+            fut = cli[name].call_async(Trigger.Request())
+            end = time.monotonic() + 10
+            while not fut.done() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.02)
+            return fut.result()
+
+        for c in cli.values():
+            assert c.wait_for_service(timeout_sec=10)
+        for _ in range(3):
+            assert call('step').success
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        assert len(got) == 3                     # paused: exactly the stepped messages
+        assert call('resume').success
+        assert not call('step').success          # stepping needs pause
+        end = time.monotonic() + 30
+        while not player.finished and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        end = time.monotonic() + 0.3
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        player.close()
+        assert len(got) == n_js
+        assert [m.header.stamp.nanosec for m in got] == \
+            [m.header.stamp.nanosec for _, m in res.messages['/continuum/joint_states']]
+        # the CLI as a separate process: filter + remap + fast
+        env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
+        proc = subprocess.Popen([sys.executable, '-m', 'admt_ros.cli', 'replay', str(d), '--fast',
+                                 '--topic', '/continuum/joint_states',
+                                 '--remap', '/continuum/joint_states:=/replayed/js',
+                                 '--wait-for-subscribers', '1'], env=env,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        end = time.monotonic() + 60
+        while proc.poll() is None and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        out = proc.communicate(timeout=10)[0]
+        ex.shutdown()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert proc.returncode == 0, out
+    assert f'published {n_js} messages' in out
+    assert len(remapped) == n_js and len(got) == n_js
