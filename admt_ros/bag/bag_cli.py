@@ -13,6 +13,12 @@ def add_arguments(p):
     r = sub.add_parser('reindex', help='repair a bag after a crash: rebuild summaries and metadata.yaml')
     r.add_argument('bag', help='bag directory')
     r.add_argument('--no-backup', action='store_true', help='do not keep damaged originals (*.mcap.damaged)')
+    c = sub.add_parser('convert', help='copy a bag with another compression / a topic subset')
+    c.add_argument('bag', help='source bag')
+    c.add_argument('output', help='new bag directory')
+    c.add_argument('--compression', choices=['none', 'zstd', 'lz4'], default='zstd')
+    c.add_argument('--topic', action='append', default=None, help='keep only these topics (repeatable)')
+    c.add_argument('--exclude', default=None, metavar='REGEX', help='drop topics matching this regex')
 
 
 def run(args) -> int:
@@ -35,6 +41,11 @@ def run(args) -> int:
                 print(f'  {t:<{w}}  {d["count"]:>8}  {d["type"]}')
             for p in info['problems']:
                 print(f'problem: {p}')
+            return 0
+        if args.bag_command == 'convert':
+            from .convert import convert
+            out = convert(args.bag, args.output, args.compression, args.topic, args.exclude)
+            print(f'wrote {args.output}: {out["messages"]} messages on {len(out["topics"])} topics')
             return 0
         out = reindex(args.bag, keep_damaged=not args.no_backup)
         for p in out['problems']:

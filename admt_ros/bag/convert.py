@@ -1,0 +1,25 @@
+"""Copy a bag into a new one (other compression, topic subset), bytes and times unchanged."""
+from __future__ import annotations
+
+import re
+
+from .reader import BagReader
+from .writer import BagWriter
+
+
+def convert(src, dst, compression: str = 'zstd', topics=None, exclude: str | None = None,
+            chunk_size: int = 1 << 20) -> dict:
+    r = BagReader(src)
+    names = [t for t in r.topics if (topics is None or t in topics)
+             and not (exclude and re.search(exclude, t))]
+    for t in topics or ():
+        r.require(t)
+    w = BagWriter(dst, compression=compression, chunk_size=chunk_size, flush_period=1e9)
+    for n in names:
+        t = r.topics[n]
+        w.add_topic(n, t.type, t.offered_qos_profiles or None, definition=t.schema or None,
+                    type_hash=t.type_description_hash)
+    for m in r.messages(topics=names):
+        w.write(m.topic, m.data, m.log_time, m.publish_time)
+    w.close()
+    return {'messages': w.message_count, 'topics': names, 'problems': r.problems}
