@@ -157,27 +157,38 @@ def _msg_class(type_name: str):
 # ----------------------------------------------------------------------------- collector
 
 class _Collector:
-    """Subscribes to the scenario's topics and keeps every message (deduplicated by stamp)."""
+    """Subscribes (raw CDR, cheap callbacks) to the scenario's topics and keeps every message.
+
+    ``messages`` deserialises on first access: topic -> list of (stamp_ns, msg).
+    """
 
     def __init__(self, node, spec: GraphSpec):
         from .ros.msgs import QOS
         self.node = node
         self.spec = spec
-        self.messages = {t: [] for t in spec.topics}
+        self.raw = {t: [] for t in spec.topics}
         self.subs = []
         for topic, (tname, _) in spec.topics.items():
-            self.subs.append(node.create_subscription(_msg_class(tname), topic, self._cb(topic), QOS))
+            self.subs.append(node.create_subscription(_msg_class(tname), topic, self.raw[topic].append, QOS, raw=True))
+        self._messages = None
 
-    def _cb(self, topic):
-        store = self.messages[topic]
-
-        def cb(msg):
-            st = getattr(getattr(msg, 'header', None), 'stamp', None)
-            if st is None:
-                st = getattr(msg, 'clock', None)
-            t_ns = st.sec * 1_000_000_000 + st.nanosec if st is not None else -1
-            store.append((t_ns, msg))
-        return cb
+    @property
+    def messages(self) -> dict:
+        if self._messages is None:
+            from rclpy.serialization import deserialize_message
+            out = {}
+            for topic, blobs in self.raw.items():
+                cls = _msg_class(self.spec.topics[topic][0])
+                lst = []
+                for b in blobs:
+                    msg = deserialize_message(b, cls)
+                    st = getattr(getattr(msg, 'header', None), 'stamp', None)
+                    if st is None:
+                        st = getattr(msg, 'clock', None)
+                    lst.append((st.sec * 1_000_000_000 + st.nanosec if st is not None else -1, msg))
+                out[topic] = lst
+            self._messages = out
+        return self._messages
 
 
 def signals_from_messages(spec: GraphSpec, messages: dict) -> SimResult:

@@ -12,6 +12,7 @@
     rest_length: [0.2, 0.2, 0.15, 0.15]   # S_0i [m] (Table 1 prints S01 twice; S02 = S01 read)
     rod_length: 0.2                       # l [m], drawing only
     gravity: 9.81
-    # 1e-4 s control period, 1 RK4 sub-step: the fastest plant mode (theta_4 damper on the
-    # 0.001 kg m^2 rod, lambda_min(I)/c = 56 us) must be resolved; see docs/continuum.md.
-    substeps: 1
+    # RK4 sub-step bound: the fastest plant mode (theta_4 damper on the 0.001 kg m^2 rod,
+    # lambda_min(I)/c = 56 us) must be resolved; see docs/continuum.md. The scenarios run the
+    # controllers at 1e-4 s (10 kHz) for the same reason.
+    max_substep: 1.25e-4

@@ -13,12 +13,37 @@ u = h - I (k1 e' - q_d'' + k2 sigma_2 + sigma_1 + ||g|| w),  h = C + G,  e = q -
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import njit
 
 from ..core.interfaces import ControlLaw
 from ..core.params import Param
 
 SWITCHING = ('continuous', 'sign', 'unit_vector')
+
+
+@njit(cache=True)
+def smbsc_law(M, h, q, qd, qr, qdr, qddr, t, k1, k2, dbar, gexp, mode):
+    """Eq. 14 (mode 1: sign, 2: unit vector) or Eq. 14 with Eq. 20 (mode 0), compiled."""
+    n = q.shape[0]
+    s1 = q - qr
+    ed = qd - qdr
+    s2 = qd + k1 * s1 - qdr
+    gnorm = 1.0 / np.linalg.eigvalsh(M)[0]
+    nrm = math.sqrt(np.dot(s2, s2))
+    w = np.zeros(n)
+    if dbar > 0.0:
+        if mode == 0:
+            gamma = 1.0 / (1.0 + t ** gexp)
+            w = dbar * dbar * s2 / (dbar * nrm + gamma)
+        elif mode == 1:
+            w = dbar * np.sign(s2)
+        elif nrm > 0.0:
+            w = dbar * s2 / nrm
+    v = k1 * ed - qddr + k2 * s2 + s1 + gnorm * w
+    return h - M @ v
 
 
 class SMBSC(ControlLaw):
@@ -39,25 +64,10 @@ class SMBSC(ControlLaw):
         self.k1, self.k2, self.dbar = p['k1'], p['k2'], p['d_bar']
         self.gexp = p['gamma_exponent']
         self.mode = p['switching']
-
-    def switching_term(self, t, s2):
-        d = self.dbar
-        if d == 0.0:
-            return np.zeros_like(s2)
-        if self.mode == 'continuous':
-            gamma = 1.0 / (1.0 + t ** self.gexp)
-            return d * d * s2 / (d * np.sqrt(s2 @ s2) + gamma)
-        if self.mode == 'sign':
-            return d * np.sign(s2)
-        nrm = np.sqrt(s2 @ s2)
-        return d * s2 / nrm if nrm > 0.0 else np.zeros_like(s2)
+        self._mode_id = SWITCHING.index(self.mode)
 
     def compute(self, t, q, qd, ref):
         M, h = self.model.mass_and_bias(q, qd)
-        e = q - ref.q
-        ed = qd - ref.qd
-        s1 = e
-        s2 = qd - (-self.k1 * s1 + ref.qd)
-        gnorm = 1.0 / np.linalg.eigvalsh(M)[0]
-        v = self.k1 * ed - ref.qdd + self.k2 * s2 + s1 + gnorm * self.switching_term(t, s2)
-        return h - M @ v
+        return smbsc_law(M, h, np.ascontiguousarray(q, dtype=np.float64), np.ascontiguousarray(qd, dtype=np.float64),
+                         np.asarray(ref.q, float), np.asarray(ref.qd, float), np.asarray(ref.qdd, float), float(t),
+                         self.k1, self.k2, self.dbar, self.gexp, self._mode_id)

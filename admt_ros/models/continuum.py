@@ -217,6 +217,7 @@ class ContinuumArm(PlantModel):
     """Lumped planar continuum arm (paper: 4 modules, 8 DOF, Table 1)."""
 
     kind = 'continuum'
+    default_dt = 1e-4
     MASS_PARAMS = ('mass', 'inertia')
     REFERENCES = {
         'point_to_point': 'admt_ros.models.continuum:PointToPoint',
@@ -236,7 +237,9 @@ class ContinuumArm(PlantModel):
         Param('damping', True, 'include the dampers c_1i, c_2i', '', 'bool'),
         Param('initial_position', [0.3, 0.25, 0.2, 0.15, 0.15, 0.1, 0.05, 0.05], 'q(0) = [s_1..s_n, theta_1..theta_n] (case 1 p_i and angles)', 'm, rad', 'float_array', length=lambda p: 2 * p['n_modules']),
         Param('initial_velocity', [0.0] * 8, "q'(0)", 'm/s, rad/s', 'float_array', length=lambda p: 2 * p['n_modules']),
-        Param('substeps', 8, 'RK4 sub-steps per control period', '', 'int', min=1, max=10000),
+        Param('max_substep', 1.25e-4, 'longest RK4 sub-step; each control period is split into ceil(dt / max_substep) '
+              'steps (RK4 needs h < 2.78 / lambda_max, lambda_max = c / lambda_min(I) = 1.8e4 1/s for Table 1)',
+              's', 'float', min=0.0, exclusive_min=True),
         Param('disturbance', [0.0] * 8, 'disturbance d added to every generalised force while active', 'N, N m', 'float_array', length=lambda p: 2 * p['n_modules']),
         Param('disturbance_start', 1.5, 'disturbance on from', 's', 'float', min=0.0),
         Param('disturbance_end', 2.5, 'disturbance off at', 's', 'float', min=0.0),
@@ -254,7 +257,7 @@ class ContinuumArm(PlantModel):
         self._damp = bool(p['damping'])
         self._dist = np.asarray(p['disturbance'], float)
         self._ton, self._toff = float(p['disturbance_start']), float(p['disturbance_end'])
-        self._nsub = int(p['substeps'])
+        self._hmax = float(p['max_substep'])
         self.joint_names = tuple(f's{i + 1}' for i in range(n)) + tuple(f'theta{i + 1}' for i in range(n))
         self.input_names = tuple(f'F_s{i + 1}' for i in range(n)) + tuple(f'F_theta{i + 1}' for i in range(n))
 
@@ -264,7 +267,8 @@ class ContinuumArm(PlantModel):
 
     def step(self, t, x, u, dt):
         m, I, k1, s0, k2, c1, c2 = self._arr
-        x_new, ok = rk4_advance(float(t), np.asarray(x, float), np.asarray(u, float), float(dt), self._nsub,
+        nsub = max(1, math.ceil(dt / self._hmax - 1e-9))
+        x_new, ok = rk4_advance(float(t), np.asarray(x, float), np.asarray(u, float), float(dt), nsub,
                                 self._dist, self._ton, self._toff, m, I, k1, s0, k2, c1, c2, self._g, self._damp)
         if not ok:
             raise ModelError('continuum state became non-finite or the mass matrix lost positive definiteness')
@@ -403,15 +407,30 @@ class CircleReference(Reference):
         p = self.params
         self._th = np.asarray(p['theta'], float)
         self._args = (self._th, p['s1'], p['s2'], p['radius'], p['omega'], tuple(p['center']))
-        self._z4 = np.zeros(4)
+        # s34(t) = const + cos_c cos(wt) + sin_c sin(wt): the exact solution of Eq. 29 at Eq. 30
+        c = self.rounded_paper_coefficients()
+        self._c3 = (c['s3']['const'], c['s3']['cos'], c['s3']['sin'])
+        self._c4 = (c['s4']['const'], c['s4']['cos'], c['s4']['sin'])
+        self._q = np.array([p['s1'], p['s2'], 0.0, 0.0, *self._th])
+        self._w = float(p['omega'])
+        self._r = float(p['radius'])
+        self._cx, self._cz = (float(v) for v in p['center'])
 
     def __call__(self, t):
-        s34, ds34, dds34 = circle_ik(t, *self._args)
-        th, s1, s2, r, w, (cx, cz) = self._args
-        q = np.array([s1, s2, s34[0], s34[1], th[0], th[1], th[2], th[3]])
-        qd = np.array([0.0, 0.0, ds34[0], ds34[1], 0.0, 0.0, 0.0, 0.0])
-        qdd = np.array([0.0, 0.0, dds34[0], dds34[1], 0.0, 0.0, 0.0, 0.0])
-        ee = Output('point', np.array([cx + r * math.cos(w * t), 0.0, cz + r * math.sin(w * t)]))
+        w = self._w
+        c, s = math.cos(w * t), math.sin(w * t)
+        a0, a1, a2 = self._c3
+        b0, b1, b2 = self._c4
+        q = self._q.copy()
+        q[2] = a0 + a1 * c + a2 * s
+        q[3] = b0 + b1 * c + b2 * s
+        qd = np.zeros(8)
+        qd[2] = w * (a2 * c - a1 * s)
+        qd[3] = w * (b2 * c - b1 * s)
+        qdd = np.zeros(8)
+        qdd[2] = -w * w * (q[2] - a0)
+        qdd[3] = -w * w * (q[3] - b0)
+        ee = Output('point', np.array([self._cx + self._r * c, 0.0, self._cz + self._r * s]))
         return RefSample(q, qd, qdd, {'end_effector_reference': ee})
 
     def rounded_paper_coefficients(self):
@@ -419,7 +438,8 @@ class CircleReference(Reference):
         th, s1, s2, r, w, _ = self._args
         a2, a3 = th[0] + th[1], th[0] + th[1] + th[2]
         Ainv = np.linalg.inv(np.array([[math.sin(a2), math.sin(a3)], [math.cos(a2), math.cos(a3)]]))
-        const = Ainv @ np.array([-s2 * math.sin(th[0]), -s1 - s2 * math.cos(th[0])])
+        cx, cz = self._args[5]
+        const = Ainv @ np.array([cx - s2 * math.sin(th[0]), cz - s1 - s2 * math.cos(th[0])])
         cos_c = Ainv @ np.array([r, 0.0])
         sin_c = Ainv @ np.array([0.0, r])
         return {'s3': {'sin': sin_c[0], 'cos': cos_c[0], 'const': const[0]},

@@ -50,8 +50,8 @@ def metrics(case, controller, res, plant):
         'error': res.error,
     }
     if case == 'disturbance':
-        t0 = plant.params['disturbance_start']
-        out['max_state_error_after_disturbance'] = float(np.max(np.abs(err[res.t >= t0])))
+        after = res.t >= plant.params['disturbance_start']
+        out['max_state_error_after_disturbance'] = float(np.max(np.abs(err[after]))) if after.any() else None
     if case == 'circle':
         x, z, _ = plant.end_effector(res.q[0])
         out['initial_ee'] = [float(x), float(z)]
@@ -103,7 +103,8 @@ def table(runs) -> str:
     for r in runs:
         paper = PAPER.get((r['case'], r['controller']), {})
         pm = f" ({paper['ee_mse_m2']})" if 'ee_mse_m2' in paper else ''
-        dist = f"{r['max_state_error_after_disturbance']:.3g}" if 'max_state_error_after_disturbance' in r else ''
+        dist = r.get('max_state_error_after_disturbance')
+        dist = '' if dist is None else f'{dist:.3g}'
         rows.append(f"| {r['case']} | {r['controller']} | {r['ee_mse_m2']:.4g}{pm} | {r['settling_time_s']:.3f} | "
                     f"{r['peak_abs_input']:.4g} | {r['input_total_variation']:.4g} | {dist} |")
     return '\n'.join(rows)

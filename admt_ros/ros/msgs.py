@@ -21,8 +21,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from ..core.sim import ns_to_stamp
 
-#: every admt_ros topic: reliable, keep-last 100, volatile
-QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
+#: every admt_ros topic: reliable, keep-last 1000, volatile. The depth lets a recorder or
+#: collector fall ~1000 messages behind (seconds at lockstep rates) before anything is lost.
+QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000,
                  durability=DurabilityPolicy.VOLATILE)
 
 OUTPUT_TYPES = {'point': PointStamped, 'pose': PoseStamped, 'imu': Imu, 'vector': JointState}

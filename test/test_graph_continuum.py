@@ -1,0 +1,147 @@
+"""The continuum scenario as a ROS graph: agreement with batch, bad input, no NaN."""
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from admt_ros.core import scenario as scn
+from admt_ros.harness import node_command, run_scenario
+
+
+def _compare(graph, batch):
+    assert len(graph.t) == len(batch.t)
+    assert np.array_equal(graph.t, batch.t)
+    for name in ('q', 'qd', 'u', 'effort', 'q_ref'):
+        assert np.max(np.abs(getattr(graph, name) - getattr(batch, name))) <= 1e-9, name
+    for k in batch.outputs:
+        assert np.max(np.abs(graph.outputs[k] - batch.outputs[k])) <= 1e-9, k
+
+
+def test_lockstep_graph_in_separate_processes_matches_batch():
+    s = scn.load('continuum_circle_smbsc').with_overrides(duration=0.05)
+    res = run_scenario(s, mode='subprocess')
+    assert res.returncodes == {'smbsc_controller': 0, 'continuum_plant': 0}, res.logs
+    _compare(res.signals, scn.run_batch(s))
+
+
+def test_inprocess_graph_matches_batch_for_fl_point_to_point():
+    s = scn.load('continuum_point_to_point_fl').with_overrides(duration=0.05)
+    res = run_scenario(s, mode='inprocess')
+    assert res.plant_error is None
+    _compare(res.signals, scn.run_batch(s))
+    # the recording holds everything the analysis needs
+    for topic in ('/continuum/joint_states', '/continuum/effort_command', '/continuum/reference',
+                  '/continuum/end_effector', '/continuum/end_effector_reference', '/clock', '/continuum/markers'):
+        assert res.messages[topic], topic
+
+
+def test_model_mismatch_changes_commands_but_not_the_protocol():
+    s = scn.load('continuum_point_to_point_fl').with_overrides(duration=0.02)
+    s.controller.params['model_mass_scale'] = 1.5
+    res = run_scenario(s, mode='inprocess')
+    b = scn.run_batch(s)          # the batch path applies the same mismatch
+    _compare(res.signals, b)
+    nominal = scn.run_batch(scn.load('continuum_point_to_point_fl').with_overrides(duration=0.02))
+    assert np.max(np.abs(b.u - nominal.u)) > 1e-3
+
+
+def test_diverging_plant_stops_and_never_publishes_nan():
+    # at a 1 kHz control period the SMBSC loop on Table 1's plant diverges (docs/continuum.md)
+    s = scn.load('continuum_circle_smbsc').with_overrides(duration=1.5, dt=1e-3)
+    batch = scn.run_batch(s)
+    assert batch.error is not None
+    res = run_scenario(s, mode='inprocess')
+    assert res.plant_error is not None and 'non-finite' in res.plant_error
+    for topic, msgs in res.messages.items():
+        for _, m in msgs:
+            for field in ('position', 'velocity', 'effort'):
+                vals = getattr(m, field, None)
+                if vals is not None and not isinstance(vals, (str, bytes)):
+                    assert np.all(np.isfinite(np.asarray(vals, float))), topic
+    from diagnostic_msgs.msg import DiagnosticStatus
+    levels = [st.level for _, m in res.messages['/diagnostics'] for st in m.status]
+    assert DiagnosticStatus.ERROR in levels
+    assert len(res.signals) == len(batch)
+
+
+@pytest.mark.parametrize('node,args,needle', [
+    ('continuum_plant', ['-p', 'mass:=[0.2, -0.15, 0.15, 0.1]'], "parameter 'mass': must be a list of numbers > 0"),
+    ('continuum_plant', ['-p', 'inertia:=[0.001, 0.001]'], "parameter 'inertia': must have 4 elements"),
+    ('continuum_plant', ['-p', 'time_mode:=fast'], "parameter 'time_mode': must be one of 'lockstep', 'realtime'"),
+    ('smbsc_controller', ['-p', 'switching:=tanh'], "parameter 'switching': must be one of 'continuous', 'sign', 'unit_vector'"),
+    ('fl_controller', ['-p', 'kp:=[1.0, 2.0]'], "parameter 'kp': must have 1 or 8 elements"),
+])
+def test_bad_parameter_exits_nonzero_with_one_line(ros_domain, node, args, needle):
+    p = subprocess.run(node_command(node) + ['--ros-args'] + args, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    lines = [ln for ln in (p.stdout + p.stderr).splitlines() if ln.strip()]
+    assert len(lines) == 1, lines
+    assert needle in lines[0]
+
+
+def test_bad_commands_are_rejected_counted_and_timeout_gives_zero_effort(ros_domain):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from admt_ros.ros.msgs import QOS
+    from admt_ros.ros.plant_node import PlantNode
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        plant = PlantNode('continuum', context=ctx, parameter_overrides=[
+            Parameter('time_mode', value='realtime'), Parameter('dt', value=1e-3),
+            Parameter('command_timeout', value=0.3), Parameter('damping', value=True)])
+        talker = rclpy.create_node('talker', context=ctx)
+        pub = talker.create_publisher(JointState, '/continuum/effort_command', QOS)
+        seen = []
+        talker.create_subscription(JointState, '/continuum/joint_states', lambda m: seen.append(m), QOS)
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(plant)
+        ex.add_node(talker)
+
+        def spin(sec):
+            end = time.monotonic() + sec
+            while time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+        spin(0.2)
+        end = time.monotonic() + 10
+        while pub.get_subscription_count() < 1 and time.monotonic() < end:
+            spin(0.05)
+        spin(0.2)
+        good = JointState(name=list(plant.model.input_names), effort=[0.5] * 8)
+        pub.publish(good)
+        spin(0.1)
+        assert np.allclose(plant.u, 0.5)
+        pub.publish(JointState(name=['a'] * 8, effort=[1.0] * 8))                        # wrong names
+        pub.publish(JointState(name=list(plant.model.input_names), effort=[1.0] * 7))    # wrong count
+        pub.publish(JointState(name=list(plant.model.input_names), effort=[float('nan')] * 8))
+        spin(0.1)
+        assert plant.counts['rejected_commands'] == 3
+        assert np.allclose(plant.u, 0.5)             # the last valid command is kept
+        assert np.allclose(seen[-1].effort, 0.5)
+        spin(0.6)                                    # > command_timeout without a valid command
+        assert plant._timed_out
+        assert np.allclose(seen[-1].effort, 0.0)     # zero effort applied, and published as applied
+        ex.shutdown()
+        plant.destroy_node()
+        talker.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+
+
+def test_core_never_imports_rclpy():
+    code = ('import sys, admt_ros.core.sim, admt_ros.core.scenario, admt_ros.models.continuum, '
+            'admt_ros.control.smbsc, admt_ros.control.fl, admt_ros.reproduce.continuum, admt_ros.cli; '
+            'import pkgutil, importlib, admt_ros; '
+            '[importlib.import_module(m.name) for m in pkgutil.walk_packages(admt_ros.__path__, "admt_ros.") '
+            ' if not (m.name.startswith("admt_ros.ros") or m.name.startswith("admt_ros.harness"))]; '
+            'print("rclpy" in sys.modules)')
+    p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == 'False'
