@@ -354,3 +354,22 @@ def test_player_pause_step_resume_and_cli_remap(recorded, ros_domain, tmp_path):
     assert proc.returncode == 0, out
     assert f'published {n_js} messages' in out
     assert len(remapped) == n_js and len(got) == n_js
+
+
+def test_bag_analysis_equals_batch_analysis(recorded):
+    """The same scenario in batch (core.sim) and through the ROS graph + bag: same report."""
+    from admt_ros.analysis.cli import analyze
+    from admt_ros.analysis.report import build_report
+    from admt_ros.analysis.tracking import SeriesStore
+    from admt_ros.core import scenario as scn
+    d, _ = recorded
+    s = scn.load(SCEN).with_overrides(duration=DUR)
+    batch = build_report(SeriesStore.from_simresult(scn.run_batch(s), '/continuum'))
+    bag, _ = analyze(d)
+    b = {(e['topic'], e['signal']): e for e in batch['tracking']}
+    assert len(b) == len(bag['tracking']) > 0
+    for e in bag['tracking']:
+        assert e['mse'] == pytest.approx(b[(e['topic'], e['signal'])]['mse'], rel=1e-9, abs=1e-15)
+    be = {(e['topic'], e['signal']): e for e in batch['effort']}
+    for e in bag['effort']:
+        assert e['rms'] == pytest.approx(be[(e['topic'], e['signal'])]['rms'], rel=1e-9)

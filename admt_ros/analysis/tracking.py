@@ -112,6 +112,35 @@ class SeriesStore:
         s.t_ns.append(t)
 
     @classmethod
+    def from_simresult(cls, res, ns: str, output_labels: dict | None = None):
+        """The topics a ROS run would have carried, from a batch ``core.sim.SimResult``
+        (so ``build_report`` gives batch and bag results through the same code)."""
+        store = cls()
+        t_ns = [int(round(t * 1e9)) for t in res.t]
+        labels = output_labels or {}
+
+        def series(topic, type_name, lab, arr, field_name='position'):
+            s = store.series[topic] = Series(topic, type_name, list(t_ns), tuple(lab))
+            s.fields[field_name] = [np.asarray(r, dtype=float) for r in np.asarray(arr)]
+            return s
+
+        series(f'{ns}/joint_states', JOINT_STATE, res.joint_names, res.q)
+        if res.q_ref is not None:
+            series(f'{ns}/reference', TRAJECTORY, res.joint_names, res.q_ref)
+        if res.u is not None and len(res.input_names):
+            series(f'{ns}/effort_command', JOINT_STATE, res.input_names, res.u, 'effort')
+        for name, arr in (res.outputs or {}).items():
+            a = np.asarray(arr)
+            lab = labels.get(name) or (('x', 'y', 'z') if a.shape[1] == 3 else tuple(map(str, range(a.shape[1]))))
+            series(f'{ns}/{name}', POINT if len(lab) == 3 else JOINT_STATE, lab, a)
+        for name, arr in (res.ref_task or {}).items():
+            a = np.asarray(arr)
+            lab = labels.get(name) or (('x', 'y', 'z') if a.shape[1] == 3 else tuple(map(str, range(a.shape[1]))))
+            topic = f'{ns}/{name}' if name.endswith('_reference') else f'{ns}/{name}_reference'
+            series(topic, POINT if len(lab) == 3 else JOINT_STATE, lab, a)
+        return store
+
+    @classmethod
     def from_reader(cls, reader, topics=None):
         store = cls()
         sel = [n for n, t in reader.topics.items() if t.type in SUPPORTED]
