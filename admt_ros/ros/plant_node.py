@@ -110,6 +110,7 @@ class PlantNode(Node):
             return
         self._start_timer.cancel()
         self.started = True
+        self._t_start_wall = time.monotonic()
         self._publish_state()
         if self.finished:
             return
@@ -155,6 +156,10 @@ class PlantNode(Node):
     def _diagnostics(self, level, message):
         vals = dict(self.counts)
         vals['t'] = self.t_ns * 1e-9
+        if self.started:
+            wall = time.monotonic() - self._t_start_wall
+            vals['wall_s'] = wall
+            vals['steps_per_wall_s'] = self.counts['steps'] / wall if wall > 0 else 0.0
         try:
             vals.update(self.model.diagnostics(self.t_ns * 1e-9, self.x))
         except Exception:  # noqa: BLE001  diagnostics must never stop the plant
