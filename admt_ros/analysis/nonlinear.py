@@ -40,7 +40,9 @@ def mode_shares(mode: np.ndarray | None = None, times: Sequence[float] | None = 
     if times is not None:
         tt = np.asarray(times, float)
         tot = tt.sum()
-        return {n: float(tt[i] / tot) if tot > 0 else 0.0 for i, n in enumerate(MODE_NAMES)}
+        if not tot > 0:
+            return {}   # no clearance joint: no modes
+        return {n: float(tt[i] / tot) for i, n in enumerate(MODE_NAMES)}
     m = np.asarray(mode).astype(int)
     return {n: float(np.mean(m == i)) if m.size else 0.0 for i, n in enumerate(MODE_NAMES)}
 

@@ -308,7 +308,6 @@ class FourBarPlant(PlantModel):
         xn[12] = abs(al4)
         xn[17] = max(x[17], abs(al4))
         xn[18] = al4
-        xn[13] += dt
         if not np.all(np.isfinite(xn)):
             raise ModelError(f'non-finite state after t = {t:.6f} s')
         return xn
@@ -421,7 +420,6 @@ class FourBarPlant(PlantModel):
         xf = self.initial_state()
         xf[:6] = *q[-1], *qd[-1]
         xf[17] = acc.max()
-        xf[13] = t[-1]
         return {'t': t, 'q': q, 'qd': qd, 'force': z, 'delta': z - self.params['clearance'], 'mode': z,
                 'impacts': z, 'peak_force': z, 'peak_accel': acc, 'e': np.zeros((n + 1, 2)), 'moment': mom,
                 'state': xf}
