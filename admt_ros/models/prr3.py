@@ -100,7 +100,7 @@ class Prr3Robot(PlantModel):
         Param('initial_velocity', [0.0, 0.0, 0.0], 'initial slider velocities', 'm/s', 'float_array', length=3),
         Param('branches', [1, 1, -1], 'assembly branch of each leg: sign of cos(alpha_i); legs 2 and 3 must differ',
               '', 'int_array', length=3, min=-1, max=1),
-        Param('substeps', 2, 'RK4 sub-steps per control period', '', 'int', min=1),
+        Param('substeps', 1, 'RK4 sub-steps per control period', '', 'int', min=1),
         Param('projection_tol', 1e-12, 'constraint projection tolerance', 'm', 'float', min=0.0, exclusive_min=True),
         Param('singular_cond', 1e4, 'condition number of the constraint Jacobian (dependent part) '
               'above which the plant stops (singular configuration)', '', 'float', min=1.0),
