@@ -42,27 +42,30 @@ def add_arguments(p):
     p.add_argument('--duration', type=float, default=40.0, help='evaluated record per cell after the lead-in [s]')
     p.add_argument('--dt', type=float, default=0.002, help='sample period [s] (500 Hz)')
     p.add_argument('--seed', type=int, default=0, help='track irregularity seed (same track for every cell)')
+    p.add_argument('--band', type=float, nargs=2, default=[1.524, 304.8], metavar=('MIN', 'MAX'),
+                   help='irregularity wavelength band [m] (default the FRA 1.524-304.8 m)')
     p.add_argument('--method', default='spectral', choices=['spectral', 'psd'], help='Sperling form (Eq. 1 or Eq. 2)')
     p.add_argument('--quick', action='store_true', help='coarse grid (3 speeds per train) and 15 s records')
     p.add_argument('--workers', type=int, default=0, help='processes (default: all cores)')
     p.add_argument('--no-progress', action='store_true')
 
 
-def cell_settings(train, track_class, speed, duration, dt=0.002, seed=0):
-    """TrainPlant parameters and the number of samples skipped (lead-in) for one cell."""
+def cell_settings(train, track_class, speed, duration, dt=0.002, seed=0, band=(1.524, 304.8)):
+    """TrainPlant parameters and the time skipped (lead-in, start-up) for one cell."""
     lead_in = 50.0
     skip = lead_in / speed + 2.0
-    length = max(20000.0, speed * (duration + skip) + 200.0)
+    length = max(20000.0, speed * (duration + skip) + 200.0, 2 * band[1])
     params = dict(vehicle=train, speed=float(speed), track_class=int(track_class), track_seed=int(seed),
-                  track_length=float(length), lead_in=lead_in)
+                  track_length=float(length), lead_in=lead_in, wavelength_band=[float(band[0]), float(band[1])])
     return params, skip
 
 
-def run_cell(train, track_class, speed, duration=40.0, dt=0.002, seed=0, method='spectral'):
+def run_cell(train, track_class, speed, duration=40.0, dt=0.002, seed=0, method='spectral',
+             band=(1.524, 304.8)):
     """Simulate one cell (batch fast path) and compute its Sperling indices."""
     from ..analysis.sperling import sperling
     from ..models.train import TrainPlant
-    params, skip = cell_settings(train, track_class, speed, duration, dt, seed)
+    params, skip = cell_settings(train, track_class, speed, duration, dt, seed, band)
     t0 = time.perf_counter()
     plant = TrainPlant(**params)
     res = plant.simulate_fast(skip + duration, dt=dt)
@@ -105,7 +108,8 @@ def _grid(args):
     return [(tr, c, v) for tr in args.trains for c in args.classes for v in speeds[tr]]
 
 
-def run_grid(cells, duration, dt=0.002, seed=0, method='spectral', workers=0, progress=True):
+def run_grid(cells, duration, dt=0.002, seed=0, method='spectral', workers=0, progress=True,
+             band=(1.524, 304.8)):
     workers = workers or os.cpu_count() or 1
     results = []
     bar = None
@@ -114,12 +118,12 @@ def run_grid(cells, duration, dt=0.002, seed=0, method='spectral', workers=0, pr
         bar = tqdm(total=len(cells), desc='train Sperling grid', unit='cell')
     if workers <= 1:
         for tr, c, v in cells:
-            results.append(run_cell(tr, c, v, duration, dt, seed, method))
+            results.append(run_cell(tr, c, v, duration, dt, seed, method, band))
             if bar:
                 bar.update()
     else:
         with ProcessPoolExecutor(max_workers=workers) as ex:
-            futs = [ex.submit(run_cell, tr, c, v, duration, dt, seed, method) for tr, c, v in cells]
+            futs = [ex.submit(run_cell, tr, c, v, duration, dt, seed, method, band) for tr, c, v in cells]
             for f in as_completed(futs):
                 results.append(f.result())
                 if bar:
@@ -314,17 +318,22 @@ def run(args) -> int:
         raise ParameterError('duration', f'must be > 0 s (got {duration})')
     cells = _grid(args)
     t0 = time.perf_counter()
-    results = run_grid(cells, duration, args.dt, args.seed, args.method, args.workers, not args.no_progress)
+    band = tuple(args.band)
+    from ..models.track import check_band
+    check_band(band)
+    results = run_grid(cells, duration, args.dt, args.seed, args.method, args.workers, not args.no_progress, band)
     wall = time.perf_counter() - t0
     comp = comparison(results)
     tr = trends(results)
     md = markdown(results, comp)
     print(md)
     print(f'grid: {len(results)} cells, {wall:.1f} s wall on {args.workers or os.cpu_count()} workers')
+    def pct(x):
+        return 'n/a' if x is None else f'{x:.0%}'
     for name, d in tr.items():
         vc = d['vertical_ride_comfort']
-        print(f"{name}: vertical comfort rises with speed in {vc['rises_with_speed_fraction']:.0%} of steps, "
-              f"with amplitude in {vc['rises_with_amplitude_fraction']:.0%} of pairs; class ratios "
+        print(f"{name}: vertical comfort rises with speed in {pct(vc['rises_with_speed_fraction'])} of steps, "
+              f"with amplitude in {pct(vc['rises_with_amplitude_fraction'])} of pairs; class ratios "
               + ', '.join(f"{c}: {v['measured_mean']:.2f} (linear {v['linear_theory']:.2f})"
                           for c, v in d['class_ratio_to_class6_vertical_comfort'].items()))
     files = plots(results, args.plots, args) if args.plots else []
@@ -334,6 +343,7 @@ def run(args) -> int:
     if args.json:
         doc = {'description': 'Sperling indices of the passenger coach and freight wagon vs speed and FRA class',
                'settings': {'duration_s': duration, 'dt_s': args.dt, 'seed': args.seed, 'method': args.method,
+                            'wavelength_band_m': list(band),
                             'band_hz': [0.5, 30.0], 'positions': list(POSITIONS),
                             'headline': 'worst of the three floor positions'},
                'cells': results, 'paper': {tr_: {str(c): {str(v): x for v, x in d.items()} for c, d in by.items()}
