@@ -44,9 +44,10 @@ def add_arguments(parser):
     p.add_argument('--dt', type=float, default=1e-4, help='homotopy step (paper: 1e-4)')
     p.add_argument('--multistart-dt', type=float, default=1e-3, help='homotopy step of the multi-start paths')
     p.add_argument('--x0', type=float, nargs='+', help='initial guess (paper: 1 1 1 1 1)')
-    p.add_argument('--aux', nargs='+', metavar='G',
-                   help="auxiliary functions G_i, e.g. k1 -k2 -k3-1 'cos(psi0)' (default: Table 2, "
-                        "5 points with G5 = -cos(phi0))")
+    p.add_argument('--aux', metavar='G1,G2,...',
+                   help="auxiliary functions G_i, comma separated (write --aux=..., they start with '-'), "
+                        "e.g. --aux='k1,-k2,-k3-1,cos(psi0)'; 'paper' = Table 2 exactly as printed (the 5-point "
+                        "row is singular); default: Table 2 with G5 = -cos(phi0)")
     p.add_argument('--gamma-fan', type=int, default=hcm.DEFAULT_FAN, metavar='K',
                    help='number of complex gamma paths exp(i pi (j+1/2)/K) (default %(default)s)')
     p.add_argument('--real', action='store_true',
@@ -117,7 +118,10 @@ def solve_problem(args, psi_deg, phi_deg, n):
     x0 = None if args.x0 is None else args.x0[:n]
     aux = None
     if args.aux is not None:
-        aux = args.aux[:n] if len(args.aux) >= n else args.aux
+        if args.aux.strip().lower() == 'paper':
+            aux = hcm.PAPER_AUX[n]
+        else:
+            aux = [a for a in args.aux.replace(';', ',').split(',') if a.strip()]
     gammas = [1.0] if args.real else hcm.fan(args.gamma_fan)
     sols = []
     out['method'] = ('Newton-HCM, real homotopy (gamma = 1)' if args.real

@@ -103,8 +103,9 @@ class FreudensteinSystem:
         k1, k2, k3, p0 = x[:, 0:1], x[:, 1:2], x[:, 2:3], x[:, 3:4]
         a = self.psi[None, :] + p0
         b = self.phi[None, :] + (x[:, 4:5] if n == 5 else 0.0)
-        ca, sa, cb = np.cos(a), np.sin(a), np.cos(b)
-        c, s = np.cos(a - b), np.sin(a - b)
+        ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+        c = ca * cb + sa * sb                        # cos(a - b)
+        s = sa * cb - ca * sb                        # sin(a - b)
         F = k1 + k2 * cb - k3 * ca - c
         J = np.empty((x.shape[0], n, n), dtype=np.result_type(x.dtype, float))
         J[:, :, 0] = 1.0
@@ -112,7 +113,7 @@ class FreudensteinSystem:
         J[:, :, 2] = -ca
         J[:, :, 3] = k3 * sa + s
         if n == 5:
-            J[:, :, 4] = -k2 * np.sin(b) - s
+            J[:, :, 4] = -k2 * sb - s
         return F, J
 
 
@@ -133,13 +134,24 @@ class Aux:
 
     def evaluate(self, x, rows=None):
         v = x[:, self.var]
-        f = np.where(self.kind == 0, v, np.where(self.kind == 1, np.cos(v), np.sin(v)))
-        df = np.where(self.kind == 0, 1.0, np.where(self.kind == 1, -np.sin(v), np.cos(v)))
-        G = self.sign * f + self.const
+        dt = np.result_type(x.dtype, float)
+        G = np.empty(v.shape, dtype=dt)
+        dG = np.empty(v.shape, dtype=dt)
+        lin, cs, sn = self.kind == 0, self.kind == 1, self.kind == 2
+        if lin.any():
+            G[:, lin] = v[:, lin]
+            dG[:, lin] = 1.0
+        if cs.any():
+            G[:, cs] = np.cos(v[:, cs])
+            dG[:, cs] = -np.sin(v[:, cs])
+        if sn.any():
+            G[:, sn] = np.sin(v[:, sn])
+            dG[:, sn] = np.cos(v[:, sn])
+        G = self.sign * G + self.const
         if self.shift is not None:
             G = G - (self.shift if rows is None else self.shift[rows])
-        JG = np.zeros((x.shape[0], self.n, self.n), dtype=np.result_type(x.dtype, float))
-        JG[:, self.rows, self.var] = self.sign * df
+        JG = np.zeros((x.shape[0], self.n, self.n), dtype=dt)
+        JG[:, self.rows, self.var] = self.sign * dG
         return G, JG
 
 
@@ -196,12 +208,88 @@ class PathResult:
     steps: int
 
 
+def _track(H, x, rows, t0: float, dt: float, path_tol: float, corrector_tol: float, max_corrector: int,
+           big: float, tight: float = 1e-6):
+    """Fixed-step predictor-corrector from t0 to 1 for the rows ``rows`` (x solved at t0).
+
+    One evaluation per step: at the predicted point x_p(t1) the Newton correction and the
+    tangent dx/dt = -H_x^{-1} H_t come from the same Jacobian (one batched solve with two
+    right-hand sides); the next prediction is x + dt * dx/dt.  The residual measured at
+    every predicted point includes the previous corrector's error; where it exceeds
+    ``tight`` extra Newton iterations run before going on, and a path whose residual
+    stays above ``path_tol`` (or whose |x| exceeds ``big``) is stopped there.
+    Returns (x_end (active rows), active rows, lost list of (row, t_good, x_good, |H|, kind)).
+    """
+    lost = []
+    nsteps = int(math.ceil((1.0 - t0) / dt - 1e-9))
+    if nsteps <= 0 or rows.size == 0:
+        return x, rows, lost
+    xg = x.copy()                                   # last good points
+    tg = t0
+    Hv, Hx, Ht = H(x, t0, rows)
+    both = _solve2(Hx, Hv, Ht)
+    x = x - both[..., 0]
+    xp = x - dt * both[..., 1] if nsteps else x
+    for j in range(1, nsteps + 1):
+        t1 = min(t0 + j * dt, 1.0)
+        tstep = t1 - (t0 + (j - 1) * dt)
+        Hv, Hx, Ht = H(xp, t1, rows)
+        res = _inf_norm(Hv)
+        idx = np.nonzero(~(res <= tight))[0]
+        it = 0
+        while idx.size and it < max_corrector:      # extra Newton iterations, only where needed
+            xs = xp[idx] - _solve(Hx[idx], Hv[idx])
+            hv, hx, ht = H(xs, t1, rows[idx])
+            xp[idx], Hv[idx], Hx[idx], Ht[idx] = xs, hv, hx, ht
+            res[idx] = _inf_norm(hv)
+            idx = idx[~(res[idx] <= tight * 1e-3)]
+            it += 1
+        size = np.max(np.abs(xp), axis=1)
+        good = (res <= path_tol) & (size < big)
+        if not good.all():
+            for k in np.nonzero(~good)[0]:
+                lost.append((int(rows[k]), tg, xg[k].copy(), float(res[k]) if np.isfinite(res[k]) else math.inf,
+                             'diverged' if not (size[k] < big) else 'lost'))
+            rows, xp, Hv, Hx, Ht, xg = rows[good], xp[good], Hv[good], Hx[good], Ht[good], xg[good]
+            if not rows.size:
+                return xp, rows, lost
+        xg = xp.copy()
+        tg = t1
+        if j == nsteps:
+            x = xp
+            break
+        both = _solve2(Hx, Hv, Ht)
+        x = xp - both[..., 0]                        # Newton correction at t1
+        nxt = min(t0 + (j + 1) * dt, 1.0) - t1
+        xp = x - nxt * both[..., 1]                  # Euler predictor to t1 + dt
+    return x, rows, lost
+
+
+def _solve2(A, b1, b2):
+    """A^{-1} [b1, b2] batched, (M, n, 2)."""
+    B = np.stack([b1, b2], axis=-1)
+    try:
+        return np.linalg.solve(A, B)
+    except np.linalg.LinAlgError:
+        out = np.full(B.shape, np.nan, dtype=np.result_type(A.dtype, B.dtype))
+        for i in range(A.shape[0]):
+            try:
+                out[i] = np.linalg.solve(A[i], B[i])
+            except np.linalg.LinAlgError:
+                pass
+        return out
+
+
 def continuation(system: FreudensteinSystem, aux: Aux, x_init, gammas=1.0, dt: float = 1e-4,
-                 tol: float = 1e-10, path_tol: float = 1e-6, corrector_tol: float = 1e-11,
-                 max_corrector: int = 4, imag_tol: float = 1e-7, big: float = 1e8) -> PathResult:
+                 tol: float = 1e-10, path_tol: float = 1e-6, corrector_tol: float = 1e-12,
+                 max_corrector: int = 4, imag_tol: float = 1e-7, big: float = 1e8,
+                 refine: int = 2, refine_steps: int = 40000) -> PathResult:
     """Track H(x, t) = t F + gamma (1 - t) G from t = 0 to 1 for every row of x_init.
 
-    Row i first solves G(x) = 0 by Newton from x_init[i] (the t = 0 system, Eq. 4)."""
+    Row i first solves G(x) = 0 by Newton from x_init[i] (the t = 0 system, Eq. 4).
+    A path that loses track is re-tracked from its last good point with dt / 10, up to
+    ``refine`` times (if that costs at most ``refine_steps`` steps); a path that still
+    fails is reported as lost (or diverged), with its residual."""
     x_init = np.atleast_2d(np.asarray(x_init, float))
     M, n = x_init.shape
     gam = np.broadcast_to(np.asarray(gammas, complex), (M,)).copy()
@@ -211,11 +299,9 @@ def continuation(system: FreudensteinSystem, aux: Aux, x_init, gammas=1.0, dt: f
     started = np.isfinite(start_res) & (start_res <= 1e-10)
     status = ['no-start' if not s else '' for s in started]
     nsteps = int(math.ceil(1.0 / dt - 1e-9))
-    t_reached = np.zeros(M)
+    t_reached = np.where(started, 1.0, 0.0)
     path_res = np.where(started, start_res, np.inf)
     x_all = np.where(started[:, None], start, x_init).astype(dtype)
-    act = np.nonzero(started)[0]                  # active rows
-    x = x_all[act].copy()
     g = (gam.real if real else gam)[:, None]
 
     def H(xa, t, rows):
@@ -224,40 +310,35 @@ def continuation(system: FreudensteinSystem, aux: Aux, x_init, gammas=1.0, dt: f
         gg = g[rows]
         return t * F + (1 - t) * gg * G, t * J + (1 - t) * gg[..., None] * JG, F - gg * G
 
-    t = 0.0
+    done_rows, done_x = [], []
     with np.errstate(invalid='ignore', over='ignore', divide='ignore'):
-        if act.size:
-            Hv, Hx, Ht = H(x, t, act)
-        for j in range(1, nsteps + 1):
-            if not act.size:
-                break
-            t1 = min(j * dt, 1.0)
-            xp = x - (t1 - t) * _solve(Hx, Ht)              # Euler predictor
-            for _ in range(max_corrector):                   # Newton corrector at t1
-                Hv, Hx, Ht = H(xp, t1, act)
-                res = _inf_norm(Hv)
-                need = ~(res <= corrector_tol)
-                if not need.any():
+        rows = np.nonzero(started)[0]
+        xe, rows_ok, lost = _track(H, x_all[rows].copy(), rows, 0.0, dt, path_tol, corrector_tol,
+                                   max_corrector, big)
+        done_rows += list(rows_ok)
+        done_x += list(xe)
+        for row, tg, xg, r, kind in lost:
+            level, h = 0, dt
+            while kind == 'lost' and level < refine and (1.0 - tg) / (h / 10) <= refine_steps:
+                h /= 10
+                level += 1
+                xe1, rows1, lost1 = _track(H, xg[None, :].copy(), np.array([row]), tg, h, path_tol,
+                                           corrector_tol, max_corrector, big)
+                if rows1.size:
+                    done_rows.append(row)
+                    done_x.append(xe1[0])
+                    kind = 'ok'
                     break
-                xp[need] -= _solve(Hx[need], Hv[need])
-            else:
-                Hv, Hx, Ht = H(xp, t1, act)
-                res = _inf_norm(Hv)
-            size = np.max(np.abs(xp), axis=1)
-            good = (res <= path_tol) & (size < big)
-            if not good.all():
-                bad = act[~good]
-                for i, r, s in zip(bad, res[~good], size[~good]):
-                    status[i] = 'diverged' if not (s < big) else 'lost'
-                    path_res[i] = r if np.isfinite(r) else np.inf
-                    x_all[i] = x[np.searchsorted(act, i)]
-                keep = good
-                act, xp, Hv, Hx, Ht, res = act[keep], xp[keep], Hv[keep], Hx[keep], Ht[keep], res[keep]
-            path_res[act] = np.maximum(path_res[act], res)
-            t_reached[act] = t1
-            x = xp
-            t = t1
+                _, tg, xg, r, kind = lost1[0]
+            if kind != 'ok':
+                status[row] = kind
+                t_reached[row] = tg
+                path_res[row] = r
+                x_all[row] = xg
+        act = np.array(sorted(done_rows), dtype=int)
         if act.size:
+            order = np.argsort(done_rows)
+            x = np.array(done_x)[order]
             # t = 1: Newton polish on F (complex), then classify and polish real ones
             xf, fres, _ = newton(system.evaluate, x.copy(), tol=1e-15, max_iter=20)
             im = np.max(np.abs(xf.imag), axis=1) if not real else np.zeros(act.size)
@@ -269,9 +350,9 @@ def continuation(system: FreudensteinSystem, aux: Aux, x_init, gammas=1.0, dt: f
         imag[act] = im
         isreal = im <= imag_tol
         xr = np.array(xf.real, float)
+        fres = np.array(fres, float)
         if isreal.any():
             xr[isreal], rr, _ = newton(system.evaluate, xr[isreal], tol=1e-15, max_iter=20)
-            fres = np.array(fres, float)
             fres[isreal] = rr
         for i, ok_r, r, row in zip(act, isreal, fres, xr):
             residual[i] = r
@@ -361,7 +442,7 @@ def _collect(system, r: PathResult, method, extra=None, tol=1e-10):
     return sols, counts
 
 
-def _failure_message(n, r: PathResult, counts, auxtxt, dt):
+def _failure_message(system, n, r: PathResult, counts, auxtxt, dt):
     parts = [f'{v} {k}' for k, v in counts.items()]
     msg = f'{n}-point HCM found no real solution: of {len(r.status)} path(s), ' + ', '.join(parts)
     lost = [i for i, s in enumerate(r.status) if s == 'lost']
@@ -378,10 +459,35 @@ def _failure_message(n, r: PathResult, counts, auxtxt, dt):
         best = min(best, float(np.min(r.residual[unc])))
         msg += f'; best |F| = {best:.3g} at t = 1'
     if counts.get('no-start'):
-        msg += f'; G = 0 ({auxtxt}) has no regular solution near x0 (Newton residual {np.min(r.start_residual):.3g})'
-        best = min(best, float(np.min(r.start_residual)))
+        sr = float(np.min(r.start_residual))
+        msg += (f'; G = 0 ({auxtxt}) has no regular solution near x0 (Newton on G: '
+                + ('singular Jacobian of G' if not np.isfinite(sr) else f'residual {sr:.3g}') + ')')
+        if np.isfinite(sr):
+            best = min(best, sr)
+    ls = best_real_residual(system, r) if not (lost or unc or counts.get('no-start')) else None
+    if ls is not None:
+        msg += f'; best real least-squares |F|_inf = {ls:.3g}'
+        best = min(best, ls) if np.isfinite(best) else ls
     msg += f'; aux = ({auxtxt}), dt = {dt:g}'
     return msg, (best if np.isfinite(best) else None)
+
+
+def best_real_residual(system, r: PathResult):
+    """Smallest real |F|_inf reached by least squares from the real parts of the path ends."""
+    from scipy.optimize import least_squares
+    best = None
+    starts = [row for row in r.x if np.all(np.isfinite(row)) and np.max(np.abs(row)) < 1e6]
+    for row in starts[:8] + [np.asarray(r.start[0], float)]:
+        if not np.all(np.isfinite(row)):
+            continue
+        try:
+            sol = least_squares(lambda z: system.evaluate(z[None, :])[0][0], row,
+                                jac=lambda z: system.evaluate(z[None, :])[1][0], method='lm', max_nfev=400)
+        except Exception:  # noqa: BLE001 - diagnostics only
+            continue
+        v = float(np.max(np.abs(sol.fun)))
+        best = v if best is None else min(best, v)
+    return best
 
 
 def solve_hcm(psi, phi, aux=None, x0=None, dt: float = 1e-4, gammas=None, tol: float = 1e-10) -> HcmResult:
@@ -407,7 +513,7 @@ def solve_hcm(psi, phi, aux=None, x0=None, dt: float = 1e-4, gammas=None, tol: f
     sols, counts = _collect(system, r, 'newton-hcm', tol=tol)
     auxtxt = ', '.join(t.text for t in terms)
     if not sols:
-        msg, best = _failure_message(n, r, counts, auxtxt, dt)
+        msg, best = _failure_message(system, n, r, counts, auxtxt, dt)
         raise SynthesisError(msg, residual=best)
     for s in sols:
         s.info.update({'aux': [t.text for t in terms], 'x0': x0.tolist(), 'dt': dt})
