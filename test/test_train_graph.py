@@ -57,3 +57,17 @@ def test_analyze_bag_gives_batch_sperling(graph_run, tmp_path):
             assert e['ride_quality'] == pytest.approx(ref.ride_quality, rel=1e-9)
             assert e['ride_comfort'] == pytest.approx(ref.ride_comfort, rel=1e-9)
             assert 0.5 < ref.ride_comfort < 6.0
+
+
+@pytest.mark.parametrize('arg, name', [('speed:=0.0', "'speed'"), ('track_class:=7', "'track_class'"),
+                                       ('dt:=0.01', "'dt'"), ('wavelength_band:=[0.3, 304.8]', "'wavelength_band'")])
+def test_node_refuses_bad_parameters_at_startup(ros_domain, arg, name):
+    import subprocess
+    import sys
+    from pathlib import Path
+    exe = Path(sys.executable).with_name('train_plant')
+    extra = ['-p', 'speed:=100.0'] if 'wavelength' in arg else []
+    r = subprocess.run([str(exe), '--ros-args', '-p', arg] + extra, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    lines = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.strip()]
+    assert len(lines) == 1 and name in lines[0], lines

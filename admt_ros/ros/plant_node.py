@@ -49,6 +49,8 @@ class PlantNode(Node):
         m = self.model
         self.dt_ns = dt_to_ns(self.cfg['dt'] or m.default_dt)
         self.dt = self.dt_ns * 1e-9
+        if hasattr(m, 'check_dt'):  # optional model hook: refuse a dt it cannot use at start-up (train)
+            m.check_dt(self.dt)
         dur = self.cfg['duration']
         self.n_steps = int(round(dur * 1e9 / self.dt_ns)) if dur > 0 else None
         self.lockstep = self.cfg['time_mode'] == 'lockstep'
