@@ -79,6 +79,25 @@ def _ensemble(n, workers, progress):
     return out
 
 
+def convergence_table(with_scipy=True):
+    """Impacts / peaks when the tolerance is halved, and against scipy's solve_ivp (docs/fourbar.md)."""
+    from ..models.fourbar import FourBarPlant
+    from ..models.fourbar_scipy import run_solve_ivp
+    rows = []
+    for case, T in (('clearance', 0.3), ('clearance_compliant', DURATION), ('clearance', DURATION)):
+        for rt in (2e-8, 1e-8, 5e-9, 2.5e-9):
+            x = FourBarPlant(configuration=case, rtol=rt, atol=rt / 100).run(T)['state']
+            rows.append({'case': case, 'horizon_s': T, 'integrator': 'DP5(4) compiled', 'rtol': rt,
+                         'impacts': int(x[8]), 'max_contact_force_n': float(x[16]),
+                         'follower_max_accel_rad_s2': float(x[17])})
+        if with_scipy and not (case == 'clearance' and T == DURATION):
+            s = run_solve_ivp(FourBarPlant(configuration=case), T)
+            rows.append({'case': case, 'horizon_s': T, 'integrator': 'scipy solve_ivp RK45 + events', 'rtol': 1e-8,
+                         'impacts': s['impacts'], 'max_contact_force_n': s['max_force'],
+                         'follower_max_accel_rad_s2': s['max_rocker_accel']})
+    return rows
+
+
 def _indentation(F, K, D):
     """Indentation bounds implied by a contact force: F = K d^1.5 (1 + D ddot/ddot-), factor in [1, 1+D]."""
     return (F / (K * (1.0 + D))) ** (2 / 3), (F / K) ** (2 / 3)
@@ -137,6 +156,8 @@ def run(args) -> int:
         'compliant_stiffness', list(np.linspace(0.0, 20.0, nval)), {'configuration': 'clearance_compliant'}, cyc,
         tr, workers=workers, progress=progress)
 
+    conv = convergence_table(with_scipy=not args.quick)
+
     # --- print
     print('Table 4 (six cycles, 0-5.16 s, 70 rpm, Theta = 441 deg as printed, c = 0.5 mm)')
     print(f'{"":34s}{"paper":>12s}{"ours":>12s}   |  {"paper":>12s}{"ours":>12s}')
@@ -175,6 +196,11 @@ def run(args) -> int:
           f'paper\'s 9988 N needs an indentation of {paper_lo * 1e3:.3f}-{paper_hi * 1e3:.3f} mm = '
           f'{100 * paper_lo / c:.0f}-{100 * paper_hi / c:.0f}% of the 0.5 mm clearance; our peak '
           f'{by["clearance"]["max_contact_force_n"]:.0f} N means {ours_lo * 1e3:.3f}-{ours_hi * 1e3:.3f} mm')
+    print('convergence (tolerance halved; solve_ivp on the same equations):')
+    for r in conv:
+        print(f"  {r['case']:20s} 0-{r['horizon_s']:g} s {r['integrator']:30s} rtol {r['rtol']:<7g} impacts "
+              f"{r['impacts']:4d}  max force {r['max_contact_force_n']:8.1f} N  follower "
+              f"{r['follower_max_accel_rad_s2']:9.1f} rad/s^2")
     i_min = int(np.argmin(fig17['impacts']))
     print('Fig. 17 impacts vs K1: ' + ', '.join(f'{k:g}:{n}' for k, n in zip(fig17['stiffness'], fig17['impacts'])))
     print(f'  fewest impacts at K1 = {fig17["stiffness"][i_min]:g} N m/rad; lowest peak force at K1 = '
@@ -190,6 +216,7 @@ def run(args) -> int:
         'alternative_theta_44_1_deg': alt_cases,
         'ensemble': ens,
         'indentation_check': indentation,
+        'convergence': conv,
         'fig17': fig17,
         'bifurcation': {case: {p: {'values': [float(v) for v in b['values']], 'distinct': b['distinct'],
                                    'impacts': b['impacts']} for p, b in d.items()} for case, d in bif.items()},
