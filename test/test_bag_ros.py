@@ -274,13 +274,13 @@ def test_replay_into_live_analysis_node_matches_offline(recorded, ros_domain, tm
 
 def test_subprocess_recorder_sigint_summary(tmp_path):
     res = run_scenario(SCEN, mode='subprocess', duration=0.02, record_dir=tmp_path / 'sp')
-    assert res.returncodes['bag_recorder'] == 0
     log = res.logs['bag_recorder']
+    assert res.returncodes['bag_recorder'] == 0, log
     assert 'bag_recorder: wrote' in log and '/continuum/joint_states: ' in log and 'DROPPED' not in log
     r = BagReader(tmp_path / 'sp')
     assert r.metadata is not None and not r.problems
     for topic, msgs in res.messages.items():
-        assert r.topics[topic].message_count == len(msgs), topic
+        assert r.topics[topic].message_count == len(msgs), (topic, log)
 
 
 def test_player_pause_step_resume_and_cli_remap(recorded, ros_domain, tmp_path):

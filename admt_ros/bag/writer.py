@@ -37,8 +37,8 @@ class BagError(RuntimeError):
     """Bag problem; ``str()`` is one line naming the file."""
 
 
-def default_qos(depth: int = 100, reliability: str = 'reliable', durability: str = 'volatile'):
-    """One offered QoS profile in the rosbag2 v9 layout (conventions.md: reliable, depth 100)."""
+def default_qos(depth: int = 1000, reliability: str = 'reliable', durability: str = 'volatile'):
+    """One offered QoS profile in the rosbag2 v9 layout (conventions.md: reliable, keep-last 1000)."""
     return {'history': 'keep_last', 'depth': int(depth), 'reliability': reliability,
             'durability': durability, 'deadline': dict(INFINITE), 'lifespan': dict(INFINITE),
             'liveliness': 'automatic', 'liveliness_lease_duration': dict(INFINITE),

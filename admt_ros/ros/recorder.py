@@ -39,10 +39,10 @@ PARAMS = (
     Param('flush_period', 0.5, 'close the open chunk at least this often (crash safety)', 's', 'float', min=0.0),
     Param('split_size', 0, 'start a new .mcap file beyond this size (0: never)', 'B', 'int', min=0),
     Param('split_duration', 0.0, 'start a new .mcap file after this much recorded time (0: never)', 's', 'float', min=0.0),
-    Param('discovery_period', 0.1, 'how often the graph is checked for new topics', 's', 'float', min=0.01),
+    Param('discovery_period', 0.05, 'how often the graph is checked for new topics', 's', 'float', min=0.01),
     Param('discovery_timeout', 5.0, 'with a topic list: subscribe to what exists after this long', 's', 'float', min=0.0),
     Param('max_queue', 100000, 'messages waiting for the writer before new ones are dropped', '', 'int', min=1),
-    Param('depth', 100, 'subscription queue depth (reliable, keep-last)', '', 'int', min=1),
+    Param('depth', 1000, 'subscription queue depth (reliable, keep-last; conventions.md)', '', 'int', min=1),
 )
 
 
@@ -149,9 +149,18 @@ class BagRecorder(Node):
             own = {self.resolve_topic_name(n) for n in ('/rosout', '/parameter_events')}
             cand = [t for t in graph if t not in self.subs and t not in own and
                     not (self._exclude and self._exclude.search(t))]
-        for t in sorted(cand, key=lambda n: n.endswith('/joint_states')):   # joint_states last
-            types = graph[t]
-            self._subscribe(t, types[0])
+        # joint_states last, and only once every other subscription has matched its
+        # publishers: a lockstep plant starts when it sees our joint_states subscription.
+        gated = [t for t in cand if t.endswith('/joint_states')]
+        for t in cand:
+            if t not in gated:
+                self._subscribe(t, graph[t][0])
+        if gated:
+            others = [s for t, s in self.subs.items() if s is not None and not t.endswith('/joint_states')]
+            matched = all(s.get_publisher_count() >= 1 for s in others)
+            if matched or time.monotonic() - self._t0 >= self.cfg['discovery_timeout']:
+                for t in gated:
+                    self._subscribe(t, graph[t][0])
         if self.wanted and len(self.subs) == len(self.wanted):
             self._timer.cancel()
 
