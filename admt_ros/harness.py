@@ -108,6 +108,7 @@ def graph_spec(s: scn.Scenario, *, record: bool = False, collect: bool = True) -
     if not has_ctrl:
         node_params['wait_for_command'] = False
     node_params['wait_for_subscribers'] = int(has_ctrl) + int(collect) + int(record)
+    node_params['wait_for_recorders'] = int(collect) + int(record)
     ns = s.namespace or f'/{s.plant.kind}'
     x0 = plant.initial_state()
     outputs = {k: o.kind for k, o in plant.outputs(0.0, x0).items()}
@@ -122,7 +123,7 @@ def graph_spec(s: scn.Scenario, *, record: bool = False, collect: bool = True) -
     task_refs = {}
     if has_ctrl:
         law = s.controller.resolved_params(s.controller_node)
-        ctrl_params = {'plant': s.plant.kind}
+        ctrl_params = {'plant': s.plant.kind, 'wait_for_subscribers': int(collect) + int(record)}
         ctrl_params.update({k: v for k, v in law.items() if not k.startswith('model.')})
         # the controller's own model: the plant's parameters, then its model.* overrides
         model = dict(model_params)

@@ -32,9 +32,13 @@ class ControllerNode(Node):
         refs = registry.reference_kinds(plant_kind)
         default_ref = next(iter(plant_cls.REFERENCES), 'constant')
         head2 = (Param('reference', default_ref, 'reference kind', '', 'str', choices=tuple(refs)),
+                 Param('wait_for_subscribers', 0, 'subscribers (besides the plant) every output topic must have '
+                       'before the first state is answered (recorders, collectors)', '', 'int', min=0),
                  Param('model_mass_scale', 1.0, "scale of the controller model's masses/inertias (mismatch test)", '', 'float',
                        min=0.0, exclusive_min=True))
         cfg = validate(head2, declare(self, head2), where=name)
+        self._need_subs = cfg['wait_for_subscribers']
+        self._ready = self._need_subs == 0
         # the controller's own plant model: plant defaults + model.* overrides, masses scaled
         model_over = overrides_with_prefix(self, 'model.')
         plant_params = controller_model_params({}, model_over, cfg['model_mass_scale'], plant_cls)
@@ -77,7 +81,17 @@ class ControllerNode(Node):
         if self._warn():
             self.get_logger().warning(f"{text}; ignored ({self.counts['rejected_states']} so far)")
 
+    def _outputs_matched(self) -> bool:
+        pubs = [self.pub_ref] + [p for p, _ in self.task_pubs.values()]
+        return (all(p.get_subscription_count() >= self._need_subs for p in pubs)
+                and self.pub_cmd.get_subscription_count() >= self._need_subs + 1)
+
     def _on_state(self, msg):
+        if not self._ready:
+            # not every recorder/collector has matched yet: the plant re-sends this state
+            if not self._outputs_matched():
+                return
+            self._ready = True
         t_ns = msgs.stamp_ns(msg.header.stamp)
         if self._last is not None and self._last[0] == t_ns:
             for pub, m in self._last[1]:

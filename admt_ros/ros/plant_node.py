@@ -29,7 +29,9 @@ NODE_PARAMS = (
     Param('real_time_factor', 1.0, 'realtime mode: simulated seconds per wall second', '', 'float', min=0.0, exclusive_min=True),
     Param('wait_for_command', True, 'lockstep: wait for effort_command after every state (false: free-run)', '', 'bool'),
     Param('wait_for_subscribers', 0, 'joint_states subscribers to wait for before t = 0', '', 'int', min=0),
-    Param('lockstep_resend', 1.0, 'lockstep: re-publish the state if no command came within this wall time', 's', 'float', min=0.0, exclusive_min=True),
+    Param('wait_for_recorders', 0, 'subscribers every other published topic (outputs, markers, /clock, /diagnostics) '
+          'must have before t = 0', '', 'int', min=0),
+    Param('lockstep_resend', 0.25, 'lockstep: re-publish the state if no command came within this wall time', 's', 'float', min=0.0, exclusive_min=True),
     Param('command_timeout', 0.5, 'realtime: hold the last valid command this long, then apply zero effort', 's', 'float', min=0.0),
     Param('marker_period', 0.05, 'simulated time between MarkerArray drawings (0: off)', 's', 'float', min=0.0),
     Param('diagnostics_period', 1.0, 'simulated time between /diagnostics reports (0: off)', 's', 'float', min=0.0),
@@ -96,6 +98,12 @@ class PlantNode(Node):
     def _ready(self) -> bool:
         need = self.cfg['wait_for_subscribers']
         if self.pub_js.get_subscription_count() < need:
+            return False
+        rec = self.cfg['wait_for_recorders']
+        others = [p for p, _ in self.out_pubs.values()] + [self.pub_markers, self.pub_diag]
+        if self.pub_clock is not None:
+            others.append(self.pub_clock)
+        if rec and any(p.get_subscription_count() < rec for p in others):
             return False
         if self.lockstep and self.wait_cmd and self.sub_cmd.get_publisher_count() < 1:
             return False
