@@ -225,3 +225,20 @@ def test_mode_times_add_up():
     assert x[13] > 0 and x[15] > 0
     assert set(np.unique(r['mode'])) <= {0.0, 1.0, 2.0}
     assert core.NX == len(x)
+
+
+def test_synthesised_linkage_config_drives_the_plant(tmp_path):
+    """A plant config written by `admt-ros synth fourbar` loads into the plant, and the
+    rocker angle at each precision input angle equals the synthesised output angle."""
+    import json
+
+    from admt_ros.cli import main
+    from admt_ros.core.params import load_params_yaml
+    cfg, js = tmp_path / 'fb.yaml', tmp_path / 's.json'
+    if main(['synth', 'fourbar', '--points', '3', '--plant-config', str(cfg), '--json', str(js), '--quiet']) != 0:
+        pytest.fail('synth fourbar failed')
+    m = FourBarPlant(**load_params_yaml(cfg, 'fourbar_plant'))
+    sol = next(s for s in json.loads(js.read_text())['solutions'] if s.get('selected', True))
+    for psi, phi in zip(sol['psi_deg'], sol['phi_deg']):
+        th3, th4 = m.loop_closure(math.radians(psi + sol['psi0_deg']))
+        assert math.degrees(th4) % 360 == pytest.approx((phi + sol['phi0_deg']) % 360, abs=1e-6)
