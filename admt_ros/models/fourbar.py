@@ -388,7 +388,8 @@ class FourBarPlant(PlantModel):
         """Fast batch run with the built-in crank (one compiled call for clearance models).
 
         Returns a dict of arrays sampled every dt: t, q (N,3), qd (N,3), force, delta, mode,
-        impacts, peak_force, peak_accel, e (N,2), moment, and the final state.
+        impacts, peak_force, peak_accel, e (N,2), moment, accel (N,2: coupler, rocker) and the
+        final state.
         """
         if self.command_mode:
             raise ParameterError('drive', "run() needs drive 'profile'; use core.sim.simulate with a controller")
@@ -401,13 +402,15 @@ class FourBarPlant(PlantModel):
                 raise ModelError(f'non-finite state near t = {rows[-1, 0]:.6f} s')
             return {'t': rows[:, 0], 'q': rows[:, 1:4], 'qd': rows[:, 4:7], 'force': rows[:, 7],
                     'delta': rows[:, 8], 'mode': rows[:, 9], 'impacts': rows[:, 10], 'peak_force': rows[:, 11],
-                    'peak_accel': rows[:, 12], 'e': rows[:, 13:15], 'moment': rows[:, 15], 'state': xf}
+                    'peak_accel': rows[:, 12], 'e': rows[:, 13:15], 'moment': rows[:, 15],
+                    'accel': rows[:, 16:18], 'state': xf}
         dt_ns = dt_to_ns(dt)
         n = int(round(duration * 1e9 / dt_ns))
         t = np.array([t_of(k, dt_ns) for k in range(n + 1)])
         q = np.empty((n + 1, 3))
         qd = np.empty((n + 1, 3))
         acc = np.empty(n + 1)
+        acc34 = np.empty((n + 1, 2))
         mom = np.empty(n + 1)
         for k, tk in enumerate(t):
             th2, w2, a2 = self.crank_motion(tk)
@@ -415,6 +418,7 @@ class FourBarPlant(PlantModel):
             q[k] = th2, th3, th4
             qd[k] = w2, w3, w4
             acc[k] = abs(al4)
+            acc34[k] = al3, al4
             mom[k] = M
         z = np.zeros(n + 1)
         xf = self.initial_state()
@@ -422,4 +426,4 @@ class FourBarPlant(PlantModel):
         xf[17] = acc.max()
         return {'t': t, 'q': q, 'qd': qd, 'force': z, 'delta': z - self.params['clearance'], 'mode': z,
                 'impacts': z, 'peak_force': z, 'peak_accel': acc, 'e': np.zeros((n + 1, 2)), 'moment': mom,
-                'state': xf}
+                'accel': acc34, 'state': xf}

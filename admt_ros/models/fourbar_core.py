@@ -358,11 +358,11 @@ def evaluate(t, x, p, d):
 def run_profile(x0, n, dt_ns, p, d):
     """Batch helper: advance with the built-in crank profile, return per-period rows.
 
-    Rows: [t, th2, th3, th4, w2, w3, w4, F, delta, mode, impacts, peakF, peakA, ex, ey, M].
+    Rows: [t, th2, th3, th4, w2, w3, w4, F, delta, mode, impacts, peakF, peakA, ex, ey, M, alpha3, alpha4].
     Used by the sweeps (one compiled call per run, no Python per period). Sample times
     t_k = (k dt_ns) 1e-9 and steps [t_k, t_k + dt] exactly as ``core.sim.simulate``.
     """
-    out = np.empty((n + 1, 16))
+    out = np.empty((n + 1, 18))
     x = x0.copy()
     dt = dt_ns * 1e-9
     for k in range(n + 1):
@@ -389,6 +389,8 @@ def run_profile(x0, n, dt_ns, p, d):
         out[k, 13] = ev[5]
         out[k, 14] = ev[6]
         out[k, 15] = ev[8]
+        out[k, 16] = ev[3]
+        out[k, 17] = ev[4]
         if k == n:
             break
         x = advance(x, t, t + dt, p, d)

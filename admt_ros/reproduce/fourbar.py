@@ -324,12 +324,12 @@ def make_plots(out: Path, runs, fig17, bif, workers=None, progress=True) -> list
     fig, ax = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
     series = [('clearance (i)', rc)] + [(f'(ii) K = {k:g}', r) for k, r in ks.items()]
     for lab, r in series:
-        acc = np.gradient(r['qd'][:, 1], r['t'])
+        acc = r['accel'][:, 0]
         ax[0].plot(r['t'], r['q'][:, 1], lw=0.6, label=lab)
         ax[1].plot(r['t'], r['qd'][:, 1], lw=0.6)
         ax[2].plot(r['t'], acc, lw=0.6)
         ax[3].plot(r['t'], r['moment'], lw=0.6)
-    for a, yl in zip(ax, ('theta3 [rad]', 'omega3 [rad/s]', 'alpha3 [rad/s^2] (1 ms diff.)', 'M [N m]')):
+    for a, yl in zip(ax, ('theta3 [rad]', 'omega3 [rad/s]', 'alpha3 [rad/s^2] (at samples)', 'M [N m]')):
         a.set_ylabel(yl)
     ax[0].legend(fontsize=8)
     ax[-1].set_xlabel('t [s]')
