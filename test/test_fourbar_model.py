@@ -242,3 +242,15 @@ def test_synthesised_linkage_config_drives_the_plant(tmp_path):
     for psi, phi in zip(sol['psi_deg'], sol['phi_deg']):
         th3, th4 = m.loop_closure(math.radians(psi + sol['psi0_deg']))
         assert math.degrees(th4) % 360 == pytest.approx((phi + sol['phi0_deg']) % 360, abs=1e-6)
+
+
+@pytest.mark.parametrize('cfg,cfg_ideal', [('clearance', 'ideal'), ('clearance_compliant', 'two_compliant')])
+def test_crank_moment_small_clearance_limit(cfg, cfg_ideal):
+    """Newton-Euler crank moment of the clearance models (Eqs. 13/17) -> virtual-work moment of
+    the 1-DOF linkage (Eq. 18) as the clearance closes."""
+    a = FourBarPlant(configuration=cfg, clearance=2e-6, restitution=0.3, compliant_stiffness_2=0.0).run(1.0)
+    b = FourBarPlant(configuration=cfg_ideal, compliant_stiffness_2=0.0).run(1.0)
+    d = a['moment'] - b['moment']
+    scale = np.sqrt(np.mean(b['moment'] ** 2))
+    assert np.sqrt(np.mean(d ** 2)) < 0.03 * scale + 0.02
+    assert np.median(np.abs(d)) < 0.005
