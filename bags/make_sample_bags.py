@@ -15,21 +15,22 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
 SAMPLES = [  # (bag name, scenario, duration [s])
-    ('continuum_circle_smbsc', 'continuum_circle_smbsc', 0.3),
-    ('continuum_circle_fl', 'continuum_circle_fl', 0.3),
+    ('continuum_circle_smbsc', 'continuum_circle_smbsc', 0.2),
+    ('continuum_circle_fl', 'continuum_circle_fl', 0.2),
     ('fourbar_clearance', 'fourbar_clearance', 0.5),
+    ('prr3_rehab_fuzzy', 'prr3_rehab_fuzzy', 1.0),
+    ('train_passenger', 'train_passenger', 6.0),
 ]
-TRAIN = ('train_passenger', 'train_passenger', 10.0)
 
 
 def main():
     from admt_ros.bag.convert import convert
     from admt_ros.core import scenario as scn
     from admt_ros.harness import run_scenario
-    samples = list(SAMPLES)
-    if (HERE.parent / 'config' / 'scenarios' / f'{TRAIN[1]}.yaml').exists():
-        samples.append(TRAIN)
-    for name, scenario, duration in samples:
+    only = set(sys.argv[1:])
+    for name, scenario, duration in SAMPLES:
+        if only and name not in only:
+            continue
         scn.load(scenario)
         with tempfile.TemporaryDirectory() as tmp:
             raw = Path(tmp) / 'raw'

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 2173283899
+    nanoseconds: 1006640998
   starting_time:
-    nanoseconds_since_epoch: 1797098282863430145
-  message_count: 18008
+    nanoseconds_since_epoch: 1797098622187334254
+  message_count: 12008
   topics_with_message_count:
   - topic_metadata:
       name: /clock
@@ -13,7 +13,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -28,14 +28,14 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_692f7a66e93a3c83e71765d033b60349ba68023a8c689a79e48078bcb5c58564
-    message_count: 3001
+    message_count: 2001
   - topic_metadata:
       name: /diagnostics
       type: diagnostic_msgs/msg/DiagnosticArray
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -57,7 +57,7 @@ rosbag2_bagfile_information:
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -72,14 +72,14 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_4c0296af86e01e562e9e0405d138a01537247580076c58ea38d7923ac1045897
-    message_count: 3001
+    message_count: 2001
   - topic_metadata:
       name: /continuum/effort_command
       type: sensor_msgs/msg/JointState
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -94,14 +94,14 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 3001
+    message_count: 2001
   - topic_metadata:
       name: /continuum/reference
       type: trajectory_msgs/msg/JointTrajectory
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -116,14 +116,14 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_179b33eba59d676f6d967ac71fe35e7ca2f64b2f3928f4a018cec115e213796e
-    message_count: 3001
+    message_count: 2001
   - topic_metadata:
       name: /continuum/end_effector_reference
       type: geometry_msgs/msg/PointStamped
       serialization_format: cdr
       offered_qos_profiles:
       - history: keep_last
-        depth: 100
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -138,14 +138,14 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_4c0296af86e01e562e9e0405d138a01537247580076c58ea38d7923ac1045897
-    message_count: 3001
+    message_count: 2001
   - topic_metadata:
       name: /continuum/joint_states
       type: sensor_msgs/msg/JointState
       serialization_format: cdr
       offered_qos_profiles:
-      - history: keep_last
-        depth: 100
+      - history: system_default
+        depth: 1000
         reliability: reliable
         durability: volatile
         deadline:
@@ -160,7 +160,7 @@ rosbag2_bagfile_information:
           nsec: 854775807
         avoid_ros_namespace_conventions: false
       type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-    message_count: 3001
+    message_count: 2001
   compression_format: ''
   compression_mode: ''
   relative_file_paths:
@@ -168,9 +168,9 @@ rosbag2_bagfile_information:
   files:
   - path: continuum_circle_fl_0.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797098282863430145
+      nanoseconds_since_epoch: 1797098622187334254
     duration:
-      nanoseconds: 2173283899
-    message_count: 18008
+      nanoseconds: 1006640998
+    message_count: 12008
   custom_data: null
   ros_distro: jazzy
