@@ -15,8 +15,8 @@ class FeedbackLinearization(ControlLaw):
     kind = 'fl'
     needs_model = True
     PARAMS = (
-        Param('kp', 4.0, 'proportional gain K_p (scalar, or per joint)', '1/s^2', 'float_array', min=0.0),
-        Param('kd', 4.0, 'derivative gain K_d (scalar, or per joint)', '1/s', 'float_array', min=0.0),
+        Param('kp', [4.0], 'proportional gain K_p (scalar, or per joint)', '1/s^2', 'float_array', min=0.0),
+        Param('kd', [4.0], 'derivative gain K_d (scalar, or per joint)', '1/s', 'float_array', min=0.0),
     )
 
     def __init__(self, n, model=None, **params):

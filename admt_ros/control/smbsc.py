@@ -52,10 +52,10 @@ class SMBSC(ControlLaw):
     PARAMS = (
         Param('k1', 20.0, 'first sliding-surface gain k1 (Eq. 8)', '1/s', 'float', min=0.0, exclusive_min=True),
         Param('k2', 20.0, 'second sliding-surface gain k2 (Eq. 14)', '1/s', 'float', min=0.0, exclusive_min=True),
-        Param('d_bar', 2.0, 'disturbance bound dbar >= ||d|| (Eqs. 14, 20)', 'N, N m', 'float', min=0.0),
+        Param('d_bar', 1.5, 'disturbance bound d_bar >= ‖d‖ (Eqs. 14, 20)', 'N, N m', 'float', min=0.0),
         Param('gamma_exponent', 2.0, 'n in Gamma(t) = 1/(1 + t^n) (Eq. 21, n >= 2)', '', 'float', min=2.0),
         Param('switching', 'continuous', "switching term: Eq. 20 'continuous', Eq. 14 elementwise 'sign', "
-              "or the paper's sigma/||sigma|| 'unit_vector'", '', 'str', choices=SWITCHING),
+              "or the paper's sigma/‖sigma‖ 'unit_vector'", '', 'str', choices=SWITCHING),
     )
 
     def __init__(self, n, model=None, **params):

@@ -75,13 +75,17 @@ def run_node(make_node, name: str, argv=None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 
+    from rclpy.signals import SignalHandlerOptions
+
     args = sys.argv if argv is None else [sys.argv[0]] + list(argv)
-    rclpy.init(args=args)
+    # our own SIGINT/SIGTERM handling: finish the loop, close the node, exit 0 (no traceback)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = {'flag': False}
 
-    def _term(signum, frame):  # SIGTERM: finish like SIGINT
+    def _term(signum, frame):
         stop['flag'] = True
     signal.signal(signal.SIGTERM, _term)
+    signal.signal(signal.SIGINT, _term)
     try:
         try:
             node = make_node()
