@@ -124,8 +124,11 @@ class TrackProfile:
         return self.n * self.ds
 
     def stacked(self) -> np.ndarray:
-        """(3, n) array: vertical, alignment, crosslevel."""
-        return np.vstack([self.vertical, self.alignment, self.crosslevel])
+        """(3, n) array: vertical, alignment, crosslevel (built once, then cached)."""
+        st = self.__dict__.get('_stacked')
+        if st is None:
+            st = self.__dict__['_stacked'] = np.vstack([self.vertical, self.alignment, self.crosslevel])
+        return st
 
     def sample(self, s) -> np.ndarray:
         """Channels at positions ``s`` (any shape): array of shape (3,) + s.shape.

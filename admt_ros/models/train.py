@@ -29,7 +29,7 @@ import numpy as np
 from ..core.interfaces import MarkerSpec, ModelError, Output, PlantModel
 from ..core.params import Param, ParameterError
 from . import track as trk
-from .train_mbs import LinearMBS, StateSpace, advance, run_block
+from .train_mbs import LinearMBS, StateSpace, advance, excite_one, run_block
 
 G = 9.81
 VEHICLES = ('passenger', 'freight')
@@ -167,6 +167,7 @@ class TrainPlant(PlantModel):
         self.check_dt(self.default_dt)
         self._disc = self.ss.discretise(self.default_dt)
         self._wcache = (None, None)
+        self._delays = np.ascontiguousarray(self.wheelset_x[0] - self.wheelset_x)
 
     # -- geometry ---------------------------------------------------------------------
     def _track_rails(self, mbs, ws, xw, b0, kt, ct, iw):
@@ -340,8 +341,14 @@ class TrainPlant(PlantModel):
         """Track inputs w at time(s) t: (..., 12) = per wheelset [profile, alignment, crosslevel]."""
         s = self.wheel_positions(t)
         ch = self.track.sample(s)                   # (3, ..., 4)
+        if ch.ndim == 2:                            # one instant (the step path)
+            return ch.T.reshape(12)
         w = np.moveaxis(ch, 0, -1)                  # (..., 4, 3)
         return w.reshape(w.shape[:-2] + (12,))
+
+    def _excite(self, t):
+        return excite_one(self.track.stacked(), self.track.ds, self.track.lead_in, self.speed, float(t),
+                          self._delays)
 
     # -- PlantModel --------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
@@ -353,9 +360,9 @@ class TrainPlant(PlantModel):
         if not np.all(np.isfinite(u)):
             raise ModelError('non-finite actuator command')
         tc, wc = self._wcache
-        w0 = wc if tc == t else self.excitation(t)
+        w0 = wc if tc == t else self._excite(t)
         t1 = (int(round(t * 1e9)) + int(round(dt * 1e9))) * 1e-9   # = t_of(k + 1)
-        w1 = self.excitation(t1)
+        w1 = self._excite(t1)
         self._wcache = (t1, w1)
         xs = advance(d, np.ascontiguousarray(x[:2 * self.n]), w0, w1, u)
         return np.concatenate([xs, u])

@@ -330,6 +330,30 @@ def _run_block(x0, W, U, Phi, P0, P1, Pu, Pf, S, Gf, F0, v_eps, n_sub):
     return X
 
 
+@njit(cache=True)
+def excite_one(data, ds, lead_in, speed, t, delays):
+    """Track inputs (12,) at one instant: the compiled twin of TrackProfile.sample for the
+    step path (same linear interpolation, periodic wrap and raised-cosine lead-in)."""
+    n = data.shape[1]
+    nwh = delays.shape[0]
+    out = np.empty(3 * nwh)
+    for i in range(nwh):
+        s = speed * t - delays[i]
+        u = s / ds
+        j0f = np.floor(u)
+        fr = u - j0f
+        j0 = int(j0f) % n
+        j1 = (j0 + 1) % n
+        if lead_in <= 0.0:
+            ramp = 1.0 if s > 0.0 else 0.0
+        else:
+            xr = min(max(s / lead_in, 0.0), 1.0)
+            ramp = 0.5 - 0.5 * np.cos(np.pi * xr)
+        for c in range(3):
+            out[3 * i + c] = (data[c, j0] * (1.0 - fr) + data[c, j1] * fr) * ramp
+    return out
+
+
 def advance(d: Discrete, x, w0, w1, u):
     xn = _advance(x, w0, w1, u, d.Phi, d.P0, d.P1, d.Pu, d.Pf, d.S, d.Gf, d.F0, d.v_eps, d.n_sub)
     if not np.all(np.isfinite(xn)):
