@@ -74,10 +74,6 @@ def prbm_stiffness(E, width, thickness, curvature_radius, arc_angle):
     return E * I / (2.0 * curvature_radius * arc_angle)
 
 
-def _len3(v):
-    return 3
-
-
 PARAMS = (
     Param('configuration', 'clearance', 'joint configuration', '', 'str', choices=CONFIGURATIONS),
     Param('lengths', [0.08, 0.01, 0.075, 0.055], '[l1 ground, l2 crank, l3 coupler, l4 rocker] (Table 1)',
@@ -223,7 +219,7 @@ class FourBarPlant(PlantModel):
         cy = by + a * uy + s * h * ux
         return math.atan2(cy - by, cx - bx), math.atan2(cy, cx - l1)
 
-    def kinematics(self, th2, w2, a2, th3_hint=None):
+    def kinematics(self, th2, w2, a2):
         """Ideal-joint positions, velocities and accelerations of coupler and rocker."""
         l1, l2, l3, l4 = self.lengths
         th3, th4 = self.loop_closure(th2)

@@ -61,12 +61,11 @@ def _cases(extra=None):
 
 def _ensemble(n, workers, progress):
     """The clearance cases rerun with rtol in [1e-9, 1e-8] (perturbations at the tolerance level)."""
-    from ..analysis.nonlinear import sweep
+    from ..analysis.nonlinear import _run_case, parallel_map
     rtols = list(np.geomspace(1e-8, 1e-9, n))
     out = {}
     for c in ('clearance', 'clearance_compliant'):
         jobs = [{'rtol': float(r), 'atol': float(r) * 1e-2} for r in rtols]
-        from ..analysis.nonlinear import parallel_map, _run_case
         res = parallel_map(_run_case, [(dict(configuration=c, **j), DURATION, 1e-3, 0) for j in jobs],
                            workers, progress, desc=f'ensemble {c}')
         d = {'rtol': rtols}
@@ -75,7 +74,6 @@ def _ensemble(n, workers, progress):
             d[k] = {'mean': float(v.mean()), 'std': float(v.std()), 'min': float(v.min()), 'max': float(v.max()),
                     'values': v.tolist()}
         out[c] = d
-    _ = sweep
     return out
 
 
@@ -105,7 +103,6 @@ def _indentation(F, K, D):
 
 def run(args) -> int:
     from ..analysis import nonlinear as nl
-    from ..models.fourbar import FourBarPlant
 
     t_start = time.time()
     workers = args.workers or None
