@@ -165,29 +165,13 @@ def _f(v, fmt='{:.6g}'):
     return fmt.format(v)
 
 
-def _matched(ours: fr.Solution, paper: fr.Solution):
-    """Our linkage in the sign copy nearest the paper's (same physical linkage)."""
-    if ours.points not in (4, 5):
-        return ours
-    x = np.r_[ours.k, ours.psi0, ours.phi0][:ours.points]
-    xp = np.r_[paper.k, paper.psi0, paper.phi0][:paper.points]
-
-    def dist(y):
-        d = np.abs(y - xp)
-        d[3:] = np.abs(fr.wrap_pi(y[3:] - xp[3:]))
-        return float(np.sum(d))
-    y = min(hcm.sign_copies(x), key=dist)
-    return fr.Solution(ours.points, y[:3], y[3], y[4] if ours.points == 5 else 0.0, ours.dpsi, ours.dphi,
-                       method=ours.method, info=dict(ours.info))
-
-
 def comparison_table(prob) -> str:
     n = prob['points']
     best = prob['solutions'][0]
     paper = fr.paper_solution(n) if (n in (4, 5) and prob.get('table1')) else None
     rows = []
     if paper is not None:
-        ours = _matched(best, paper)
+        ours = best
         P = fr.PAPER_SOLUTIONS[n]
         rows.append(('quantity', 'paper (printed)', 'paper in our Eq.', 'ours'))
         rows.append(('k1', _f(P['k'][0]), '', _f(ours.k[0])))
