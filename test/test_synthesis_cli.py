@@ -92,7 +92,7 @@ def test_bad_input_one_line_error(capsys, argv, name):
 
 def test_non_convergence_reports_residual_and_exits_nonzero(tmp_path, capsys):
     path = tmp_path / 'never.json'
-    rc, out, err = _run(capsys, '--points', '4', '--real', '--json', str(path))
+    rc, out, err = _run(capsys, '--points', '4', '--real', '--dt', '1e-3', '--json', str(path))
     assert rc == 1
     lines = err.strip().splitlines()
     assert len(lines) == 1 and 'did not' not in out

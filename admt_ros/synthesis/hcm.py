@@ -477,7 +477,7 @@ def best_real_residual(system, r: PathResult):
     from scipy.optimize import least_squares
     best = None
     starts = [row for row in r.x if np.all(np.isfinite(row)) and np.max(np.abs(row)) < 1e6]
-    for row in starts[:8] + [np.asarray(r.start[0], float)]:
+    for row in starts[:4] + [np.asarray(r.start[0], float)]:
         if not np.all(np.isfinite(row)):
             continue
         try:
