@@ -72,15 +72,22 @@ class MamdaniEngine:
         self.dmu = np.diff(self.mu_out, axis=1)   # (9, N-1)
         self.h = np.diff(self.y)                   # (N-1,)
         self._k_in = 0.5 / self.sigma_in ** 2
+        # the plain trapezoid area and first moment are linear in the aggregate values:
+        # [A, Mo] = agg @ W (segment (i, i+1) contributes to columns of points i and i+1)
+        y, hh = self.y, self.h
+        W = np.zeros((len(y), 2))
+        W[:-1, 0] += 0.5 * hh
+        W[1:, 0] += 0.5 * hh
+        W[:-1, 1] += 0.5 * hh * y[:-1] + hh * hh / 6.0
+        W[1:, 1] += 0.5 * hh * y[:-1] + hh * hh / 3.0
+        self.W = W
 
     def cuts(self, x1, x2):
         """Activation of each output set (n, 9) for normalised inputs x1, x2 (n,)."""
-        x1 = np.clip(np.asarray(x1, float), -1.0, 1.0)
-        x2 = np.clip(np.asarray(x2, float), -1.0, 1.0)
-        k = self._k_in
-        m1 = np.exp(-k * (x1[:, None] - self.c_in) ** 2)
-        m2 = np.exp(-k * (x2[:, None] - self.c_in) ** 2)
-        w = np.minimum(m1[:, :, None], m2[:, None, :]).reshape(len(x1), 25)
+        n = len(x1)
+        x = np.clip(np.concatenate([x1, x2]), -1.0, 1.0)
+        m = np.exp(-self._k_in * (x[:, None] - self.c_in) ** 2)
+        w = np.minimum(m[:n, :, None], m[n:, None, :]).reshape(n, 25)
         return np.maximum.reduceat(w[:, self.order], self.starts, axis=1)
 
     @staticmethod
@@ -95,10 +102,8 @@ class MamdaniEngine:
         y, mu, N, h = self.y, self.mu_out, len(self.y), self.h
         # aggregate on the universe points and the plain trapezoid sums
         agg = np.max(np.minimum(cut[:, :, None], mu[None]), axis=1)              # (n, N)
-        a1, a2 = agg[:, :-1], agg[:, 1:]
-        area_s, mom_s = self._trap(y[:-1], y[1:], a1, a2)                       # (n, N-1)
-        A = area_s.sum(axis=1)
-        Mo = mom_s.sum(axis=1)
+        AM = agg @ self.W
+        A, Mo = AM[:, 0].copy(), AM[:, 1].copy()
         # crossings of each clipped set: segments where (mu >= cut) changes (skfuzzy's
         # _interp_universe_fast); the universe is refined there
         ge = mu[None] >= cut[:, :, None]                                         # (n, 9, N)
@@ -116,8 +121,10 @@ class MamdaniEngine:
             last = np.ones(len(grp), bool)
             last[:-1] = grp[1:] != grp[:-1]
             # remove the plain trapezoid of every refined segment
-            np.subtract.at(A, jj[first], area_s[jj[first], ii[first]])
-            np.subtract.at(Mo, jj[first], mom_s[jj[first], ii[first]])
+            jf, i_f = jj[first], ii[first]
+            ar0, mo0 = self._trap(y[i_f], y[i_f + 1], agg[jf, i_f], agg[jf, i_f + 1])
+            A -= np.bincount(jf, ar0, n)
+            Mo -= np.bincount(jf, mo0, n)
             # pieces: previous point -> crossing, and last crossing -> segment end
             px = np.where(first, y[ii], np.roll(xc, 1))
             py = np.where(first, agg[jj, ii], np.roll(ac, 1))
