@@ -188,3 +188,23 @@ def test_writer_refuses_nonempty_dir_and_bad_compression(tmp_path):
     with pytest.raises(ParameterError, match="'compression'"):
         BagWriter(tmp_path / 'b2', compression='gzip')
     assert os.path.exists(d / 'metadata.yaml')
+
+
+def test_corrupt_chunk_in_indexed_file_is_skipped_not_decoded(tmp_path):
+    d = tmp_path / 'bag'
+    sent = _write(d, 1000, chunk_size=4096, compression='zstd')
+    f = d / 'bag_0.mcap'
+    from mcap.reader import make_reader
+    with open(f, 'rb') as fh:
+        ci = make_reader(fh).get_summary().chunk_indexes
+    assert len(ci) > 4
+    data = bytearray(f.read_bytes())
+    mid = ci[len(ci) // 2].chunk_start_offset + 80
+    data[mid:mid + 32] = b'\x13' * 32          # footer and index intact, one chunk damaged
+    f.write_bytes(bytes(data))
+    r = BagReader(d)
+    got = [(m.topic, m.data) for m in r.messages()]
+    assert any('bag_0.mcap' in p and 'chunk skipped' in p for p in r.problems)
+    assert 0 < len(got) < len(sent)
+    assert set(got) <= set(sent)                # nothing garbled is returned
+    assert [g for g in sent if g in set(got)] == got    # order kept

@@ -85,9 +85,11 @@ def _map(b, off):
     return out, off
 
 
-def _parse_records(buf, schemas, channels, out, base_offset=0):
+def _parse_records(buf, schemas, channels, out, skipped=None):
     """Parse a sequence of records (file body or decompressed chunk) into schemas/channels/
-    messages. Returns (offset reached, problem or None)."""
+    messages. Returns (offset reached, problem or None). A chunk that fails its CRC or
+    does not decompress is skipped (``skipped`` gets (offset, why)) and the scan goes on:
+    the enclosing record length is still valid. A truncated record ends the scan."""
     off, n = 0, len(buf)
     while off < n:
         if off + 9 > n:
@@ -119,19 +121,31 @@ def _parse_records(buf, schemas, channels, out, base_offset=0):
                 comp, o = _str(body, 28)
                 (clen,) = struct.unpack_from('<Q', body, o)
                 data = bytes(body[o + 8:o + 8 + clen])
+                why = None
                 if len(data) != clen:
-                    return off, 'chunk shorter than declared'
-                raw = _decompress(comp, data, usize)
-                if ucrc and zlib.crc32(raw) != ucrc:
-                    return off, 'chunk CRC mismatch'
-                inner = []
-                s2, c2 = dict(schemas), dict(channels)
-                _, prob = _parse_records(memoryview(raw), s2, c2, inner)
-                if prob:
-                    return off, f'corrupt chunk ({prob})'
-                schemas.update(s2)
-                channels.update(c2)
-                out.extend(inner)
+                    why = 'chunk shorter than declared'
+                else:
+                    try:
+                        raw = _decompress(comp, data, usize)
+                    except Exception as exc:          # noqa: BLE001 - zstd/lz4 errors vary
+                        why = f'chunk does not decompress ({exc})'
+                    else:
+                        if ucrc and zlib.crc32(raw) != ucrc:
+                            why = 'chunk CRC mismatch'
+                if why is None:
+                    inner = []
+                    s2, c2 = dict(schemas), dict(channels)
+                    _, prob = _parse_records(memoryview(raw), s2, c2, inner)
+                    if prob:
+                        why = f'corrupt chunk ({prob})'
+                    else:
+                        schemas.update(s2)
+                        channels.update(c2)
+                        out.extend(inner)
+                if why is not None:
+                    if skipped is None:
+                        return off, why
+                    skipped.append((off, why))
             elif op in (OP_FOOTER, OP_DATA_END):
                 return off, None
         except (struct.error, ValueError, UnicodeDecodeError) as exc:
@@ -149,12 +163,16 @@ def scan_file(path: Path):
     schemas, channels, msgs = {}, {}, []
     if not data.startswith(MAGIC):
         return schemas, channels, msgs, f'{path}: not an MCAP file (bad magic at byte 0)'
-    off, prob = _parse_records(memoryview(data)[8:], schemas, channels, msgs)
+    skipped = []
+    off, prob = _parse_records(memoryview(data)[8:], schemas, channels, msgs, skipped)
+    probs = [f'{why} at byte {o + 8}, chunk skipped' for o, why in skipped]
     if prob:
-        prob = f'{path}: {prob} at byte {off + 8} of {len(data)} ({len(msgs)} messages recovered)'
+        probs.append(f'{prob} at byte {off + 8} of {len(data)}')
     elif not data.endswith(MAGIC) or len(data) < 16:
-        prob = f'{path}: file ends without footer at byte {len(data)} ({len(msgs)} messages recovered)'
-    return schemas, channels, msgs, prob
+        probs.append(f'file ends without footer at byte {len(data)}')
+    if probs:
+        return schemas, channels, msgs, f'{path}: {"; ".join(probs)} ({len(msgs)} messages recovered)'
+    return schemas, channels, msgs, None
 
 
 # --------------------------------------------------------------------------- reader
@@ -289,17 +307,33 @@ class BagReader:
                     yield RawMessage(ch[0], sc[0] if sc else '', lt, pt, data, seq)
                 continue
             from mcap.reader import make_reader
+            seen = set()
             with open(f, 'rb') as fh:
-                r = make_reader(fh)
+                r = make_reader(fh, validate_crcs=True)
                 try:
                     it = r.iter_messages(topics=None if sel is None else list(sel),
                                          starting_at=start_ns,
                                          ending_before=None if end_ns is None else end_ns + 1)
                     for sc, ch, m in it:
+                        seen.add((ch.topic, m.log_time, m.sequence))
                         yield RawMessage(ch.topic, sc.name if sc else '', m.log_time,
                                          m.publish_time, m.data, m.sequence)
-                except Exception as exc:       # noqa: BLE001 - damaged chunk in an indexed file
-                    self.problems.append(f'{f}: read error ({exc}); later messages of this file skipped')
+                    continue
+                except Exception:              # noqa: BLE001 - damaged chunk in an indexed file
+                    pass
+            # a damaged chunk in an indexed file: scan it, skipping the bad chunks
+            schemas, channels, msgs, prob = scan_file(f)
+            if prob:
+                self.problems.append(prob)
+            self._scanned[f] = (schemas, channels, msgs)
+            for cid, seq, lt, pt, data in sorted(msgs, key=lambda m: m[2]):
+                ch = channels.get(cid)
+                if ch is None or (sel is not None and ch[0] not in sel) or (ch[0], lt, seq) in seen:
+                    continue
+                if (start_ns is not None and lt < start_ns) or (end_ns is not None and lt > end_ns):
+                    continue
+                sc = schemas.get(ch[2])
+                yield RawMessage(ch[0], sc[0] if sc else '', lt, pt, data, seq)
 
     def codec(self, topic):
         t = self.require(topic)
