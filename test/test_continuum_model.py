@@ -140,3 +140,17 @@ def test_non_finite_state_raises_model_error():
     x = arm.initial_state()
     with pytest.raises(ModelError):
         arm.step(0.0, x, np.full(8, np.inf), 1e-4)
+
+
+@pytest.mark.parametrize('n', [1, 2, 3, 4, 7])
+def test_fast_kernel_equals_the_jacobian_definition(n):
+    from admt_ros.models.continuum import mass_bias_jacobian
+    rng = np.random.default_rng(n)
+    args = [rng.uniform(0.1, 0.3, n), rng.uniform(1e-3, 2e-3, n), rng.uniform(1, 5, n), rng.uniform(0.1, 0.2, n),
+            rng.uniform(1, 5, n), rng.uniform(1, 5, n), rng.uniform(1, 5, n), 9.81, True]
+    for _ in range(5):
+        q, qd = random_state(n, rng)
+        M1, h1 = mass_bias(q, qd, *args)
+        M2, h2 = mass_bias_jacobian(q, qd, *args)
+        assert np.allclose(M1, M2, rtol=1e-12, atol=1e-14)
+        assert np.allclose(h1, h2, rtol=1e-12, atol=1e-12)

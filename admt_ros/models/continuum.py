@@ -59,41 +59,30 @@ def _jacobians(q, n):
 
 
 @njit(cache=True)
-def mass_bias(q, qd, mass, inertia, k1, s0, k2, c1, c2, g, damping_on):
-    """I(q) and h = C(q, q') + G(q) (Coriolis/centrifugal + damping + gravity + springs)."""
+def mass_bias_jacobian(q, qd, mass, inertia, k1, s0, k2, c1, c2, g, damping_on):
+    """I(q) and h = C + G from the mass Jacobians directly (the definition; slow, for tests)."""
     n = mass.shape[0]
     N = 2 * n
     P, J, ang = _jacobians(q, n)
     M = np.zeros((N, N))
     h = np.zeros(N)
-    # velocity-product accelerations abar_i = J_i' q' (recursive over segments)
     ax = 0.0
     az = 0.0
-    om = 0.0  # angular rate of segment j
+    om = 0.0
     for i in range(n):
         if i > 0:
             om += qd[n + i - 1]
         si, ci = math.sin(ang[i]), math.cos(ang[i])
-        # 2 s' a' e'(a) - s a'^2 e(a), e = (sin, cos), e' = (cos, -sin)
         ax += 2.0 * qd[i] * om * ci - q[i] * om * om * si
         az += -2.0 * qd[i] * om * si - q[i] * om * om * ci
-        Mi = mass[i]
         for r in range(N):
-            jr0 = J[i, 0, r]
-            jr1 = J[i, 1, r]
-            if jr0 == 0.0 and jr1 == 0.0:
-                continue
-            h[r] += Mi * (jr0 * ax + jr1 * (az + g))
-            for c in range(r, N):
-                M[r, c] += Mi * (jr0 * J[i, 0, c] + jr1 * J[i, 1, c])
-    # rods: phi_i = theta_1 + ... + theta_i
+            h[r] += mass[i] * (J[i, 0, r] * ax + J[i, 1, r] * (az + g))
+            for c in range(N):
+                M[r, c] += mass[i] * (J[i, 0, r] * J[i, 0, c] + J[i, 1, r] * J[i, 1, c])
     for i in range(n):
         for r in range(i + 1):
-            for c in range(r, i + 1):
+            for c in range(i + 1):
                 M[n + r, n + c] += inertia[i]
-    for r in range(N):
-        for c in range(r):
-            M[r, c] = M[c, r]
     for i in range(n):
         h[i] += k1[i] * (q[i] - s0[i])
         h[n + i] += k2[i] * q[n + i]
@@ -104,73 +93,188 @@ def mass_bias(q, qd, mass, inertia, k1, s0, k2, c1, c2, g, damping_on):
 
 
 @njit(cache=True)
-def chol_solve(M, b):
-    """Solve M x = b for symmetric positive definite M (small n, no LAPACK call overhead).
+def _mass_bias_into(q, qd, mass, inertia, k1, s0, k2, c1, c2, g, damping_on, M, h, W):
+    """I(q) and h = C(q, q') + G(q) written into M, h; O(n^2), no allocation.
 
-    Returns x and a flag (False if M is not positive definite)."""
+    With D_j = J_j - J_{j-1} (columns: e(a_j) for s_j, s_j e'(a_j) for theta_m, m < j) and the
+    tail masses mu_l = sum_{i>=l} M_i:  I = sum_jk mu_max(j,k) D_j^T D_k + rods, where
+    e_j.e_k = cos(a_j - a_k) and e_j.e'_k = sin(a_j - a_k). W is an (n, 8) work array.
+    """
+    n = mass.shape[0]
+    sa = W[:, 0]
+    ca = W[:, 1]
+    om = W[:, 2]
+    mu = W[:, 3]
+    rod = W[:, 4]
+    a = 0.0
+    w = 0.0
+    for j in range(n):
+        sa[j] = math.sin(a)
+        ca[j] = math.cos(a)
+        om[j] = w
+        a += q[n + j]
+        w += qd[n + j]
+    acc = 0.0
+    accI = 0.0
+    for j in range(n - 1, -1, -1):
+        acc += mass[j]
+        accI += inertia[j]
+        mu[j] = acc
+        rod[j] = accI
+    for r in range(2 * n):
+        h[r] = 0.0
+    # s-s block, s-theta block, theta-theta block (via 2-D suffix sums of A_jk)
+    for j in range(n):
+        hs = 0.0          # e_j . sum_k W_jk b_k
+        hp = 0.0          # e'_j . sum_k W_jk b_k
+        for k in range(n):
+            wjk = mu[j] if j >= k else mu[k]
+            cjk = sa[j] * sa[k] + ca[j] * ca[k]
+            sjk = sa[j] * ca[k] - ca[j] * sa[k]
+            M[j, k] = wjk * cjk
+            bk1 = 2.0 * qd[k] * om[k]
+            bk2 = q[k] * om[k] * om[k]
+            hs += wjk * (bk1 * sjk - bk2 * cjk)
+            hp += wjk * (bk1 * cjk + bk2 * sjk)
+            # A_jk (theta-theta) stored temporarily in the lower-right block
+            M[n + j, n + k] = wjk * q[j] * q[k] * cjk
+            # s_j . theta_m contributions: W_jk s_k S_jk for m < k, accumulated below
+            M[j, n + k] = wjk * q[k] * sjk
+        h[j] += hs + g * mu[j] * ca[j]
+        W[j, 5] = q[j] * (hp - g * mu[j] * sa[j])   # theta_m gets sum_{j>m} of this
+    # s_j, theta_m = sum_{k>m} (W_jk s_k S_jk): suffix sum over k, shifted by one
+    for j in range(n):
+        run = 0.0
+        for m in range(n - 1, -1, -1):
+            v = M[j, n + m]
+            M[j, n + m] = run
+            run += v
+    # theta_m, theta_p = sum_{j>m} sum_{k>p} A_jk: 2-D suffix sums, shifted by one
+    for j in range(n):
+        run = 0.0
+        for p in range(n - 1, -1, -1):
+            v = M[n + j, n + p]
+            M[n + j, n + p] = run
+            run += v
+    for p in range(n):
+        run = 0.0
+        for m in range(n - 1, -1, -1):
+            v = M[n + m, n + p]
+            M[n + m, n + p] = run
+            run += v
+    for m in range(n):
+        for p in range(m, n):
+            M[n + m, n + p] += rod[p]
+            M[n + p, n + m] = M[n + m, n + p]   # exactly symmetric (suffix sums round differently)
+    for m in range(n):
+        for j in range(n):
+            M[n + m, j] = M[j, n + m]
+    run = 0.0
+    for m in range(n - 1, -1, -1):
+        h[n + m] += run
+        run += W[m, 5]
+    for i in range(n):
+        h[i] += k1[i] * (q[i] - s0[i])
+        h[n + i] += k2[i] * q[n + i]
+        if damping_on:
+            h[i] += c1[i] * qd[i]
+            h[n + i] += c2[i] * qd[n + i]
+
+
+@njit(cache=True)
+def mass_bias(q, qd, mass, inertia, k1, s0, k2, c1, c2, g, damping_on):
+    """I(q) and h = C(q, q') + G(q) (Coriolis/centrifugal + damping + gravity + springs)."""
+    n = mass.shape[0]
+    M = np.empty((2 * n, 2 * n))
+    h = np.empty(2 * n)
+    W = np.empty((n, 8))
+    _mass_bias_into(q, qd, mass, inertia, k1, s0, k2, c1, c2, g, damping_on, M, h, W)
+    return M, h
+
+
+@njit(cache=True)
+def _chol_solve_into(M, b, L, x):
+    """x = M^-1 b for SPD M (L: work). False if M is not positive definite."""
     N = M.shape[0]
-    L = np.zeros((N, N))
     for j in range(N):
         s = M[j, j]
         for k in range(j):
             s -= L[j, k] * L[j, k]
         if not (s > 0.0):
-            return np.full(N, np.nan), False
-        L[j, j] = math.sqrt(s)
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
         for i in range(j + 1, N):
             s = M[i, j]
             for k in range(j):
                 s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
-    y = np.empty(N)
+            L[i, j] = s / d
     for i in range(N):
         s = b[i]
         for k in range(i):
-            s -= L[i, k] * y[k]
-        y[i] = s / L[i, i]
-    x = np.empty(N)
+            s -= L[i, k] * x[k]
+        x[i] = s / L[i, i]
     for i in range(N - 1, -1, -1):
-        s = y[i]
+        s = x[i]
         for k in range(i + 1, N):
             s -= L[k, i] * x[k]
         x[i] = s / L[i, i]
-    return x, True
+    return True
 
 
 @njit(cache=True)
-def _deriv(t, x, u, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g, damping_on):
+def _deriv_into(t, x, u, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g, damping_on,
+                out, M, h, W, L, rhs):
     N = x.shape[0] // 2
     q = x[:N]
     qd = x[N:]
-    M, h = mass_bias(q, qd, mass, inertia, k1, s0, k2, c1, c2, g, damping_on)
-    rhs = u - h
-    if t >= t_on and t < t_off:
-        rhs = rhs + dist
-    qdd, ok = chol_solve(M, rhs)
-    out = np.empty(2 * N)
-    out[:N] = qd
-    out[N:] = qdd
-    return out, ok
+    _mass_bias_into(q, qd, mass, inertia, k1, s0, k2, c1, c2, g, damping_on, M, h, W)
+    on = t >= t_on and t < t_off
+    for i in range(N):
+        rhs[i] = u[i] - h[i] + (dist[i] if on else 0.0)
+        out[i] = qd[i]
+    return _chol_solve_into(M, rhs, L, out[N:])
 
 
 @njit(cache=True)
 def rk4_advance(t, x, u, dt, nsub, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g,
                 damping_on):
     """Advance x over dt with u held, nsub classical RK4 sub-steps. Returns (x, ok)."""
+    N2 = x.shape[0]
+    n = N2 // 4
+    N = 2 * n
+    M = np.empty((N, N))
+    L = np.zeros((N, N))
+    hb = np.empty(N)
+    rhs = np.empty(N)
+    W = np.empty((n, 8))
+    K = np.empty((4, N2))
+    xt = np.empty(N2)
+    xc = x.copy()
     h = dt / nsub
     for k in range(nsub):
         tk = t + k * h
-        k1_, ok1 = _deriv(tk, x, u, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g, damping_on)
-        k2_, ok2 = _deriv(tk + 0.5 * h, x + 0.5 * h * k1_, u, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g, damping_on)
-        k3_, ok3 = _deriv(tk + 0.5 * h, x + 0.5 * h * k2_, u, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g, damping_on)
-        k4_, ok4 = _deriv(tk + h, x + h * k3_, u, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g, damping_on)
-        x = x + (h / 6.0) * (k1_ + 2.0 * k2_ + 2.0 * k3_ + k4_)
-        if not (ok1 and ok2 and ok3 and ok4):
-            return x, False
-        for v in x:
-            if not math.isfinite(v):
-                return x, False
-    return x, True
+        ok = _deriv_into(tk, xc, u, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g, damping_on,
+                         K[0], M, hb, W, L, rhs)
+        for i in range(N2):
+            xt[i] = xc[i] + 0.5 * h * K[0, i]
+        ok &= _deriv_into(tk + 0.5 * h, xt, u, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g,
+                          damping_on, K[1], M, hb, W, L, rhs)
+        for i in range(N2):
+            xt[i] = xc[i] + 0.5 * h * K[1, i]
+        ok &= _deriv_into(tk + 0.5 * h, xt, u, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g,
+                          damping_on, K[2], M, hb, W, L, rhs)
+        for i in range(N2):
+            xt[i] = xc[i] + h * K[2, i]
+        ok &= _deriv_into(tk + h, xt, u, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g,
+                          damping_on, K[3], M, hb, W, L, rhs)
+        fin = True
+        for i in range(N2):
+            xc[i] = xc[i] + (h / 6.0) * (K[0, i] + 2.0 * K[1, i] + 2.0 * K[2, i] + K[3, i])
+            fin &= math.isfinite(xc[i])
+        if not (ok and fin):
+            return xc, False
+    return xc, True
 
 
 @njit(cache=True)
