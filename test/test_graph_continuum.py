@@ -145,3 +145,30 @@ def test_core_never_imports_rclpy():
     p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip() == 'False'
+
+
+def test_realtime_mode_holds_the_latest_command():
+    s = scn.load('continuum_point_to_point_fl').with_overrides(duration=0.3, dt=1e-3, mode='realtime')
+    res = run_scenario(s, mode='inprocess')
+    assert res.plant_error is None
+    sig = res.signals
+    assert np.all(np.diff(sig.t) > 0) and sig.t[-1] == pytest.approx(0.3)
+    # every effort the plant applied is zero (before the first command) or a command the controller sent
+    sent = {tuple(np.round(m.effort, 12)) for _, m in res.messages['/continuum/effort_command']}
+    applied = {tuple(np.round(e, 12)) for e in sig.effort}
+    assert applied - sent <= {tuple([0.0] * 8)}
+    assert len(applied & sent) > 10
+
+
+def test_markers_draw_the_arm_in_the_world_frame():
+    from visualization_msgs.msg import Marker
+    s = scn.load('continuum_circle_smbsc').with_overrides(duration=0.02)
+    res = run_scenario(s, mode='inprocess')
+    arrays = [m for _, m in res.messages['/continuum/markers']]
+    assert arrays
+    strip = [mk for mk in arrays[0].markers if mk.type == Marker.LINE_STRIP][0]
+    assert strip.header.frame_id == 'world' and len(strip.points) == 5       # base + 4 module tips
+    tip = strip.points[-1]
+    ee = res.messages['/continuum/end_effector'][0][1].point
+    assert (tip.x, tip.y, tip.z) == pytest.approx((ee.x, ee.y, ee.z), abs=1e-12)
+    assert all(np.isfinite([p.x, p.y, p.z]).all() for mk in arrays[0].markers for p in mk.points)
