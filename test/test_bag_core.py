@@ -208,3 +208,27 @@ def test_corrupt_chunk_in_indexed_file_is_skipped_not_decoded(tmp_path):
     assert 0 < len(got) < len(sent)
     assert set(got) <= set(sent)                # nothing garbled is returned
     assert [g for g in sent if g in set(got)] == got    # order kept
+
+
+def test_independent_rosbag2_reader_opens_split_bag(tmp_path):
+    """rosbags' rosbag2 Reader (metadata.yaml v9, MCAP storage, its own msg parser) reads us."""
+    from pathlib import Path
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+    d = tmp_path / 'bag'
+    sent = _write(d, 600, split_size=30_000, chunk_size=4096, compression='zstd')
+    with Reader(Path(d)) as r:
+        assert r.message_count == len(sent) and r.ros_distro == 'jazzy'
+        assert len(yaml.safe_load((d / 'metadata.yaml').read_text())['rosbag2_bagfile_information']['files']) >= 2
+        conns = {c.topic: c for c in r.connections}
+        c = conns['/p/joint_states']
+        assert c.msgtype == JS and c.msgcount == 600
+        assert c.ext.serialization_format == 'cdr'
+        assert c.ext.offered_qos_profiles[0].depth == 1000
+        ts = get_typestore(Stores.EMPTY)
+        ts.register(get_types_from_msg(c.msgdef.data, c.msgtype))
+        got = [(conn.topic, bytes(raw)) for conn, _, raw in r.messages()]
+        assert sorted(got) == sorted(sent)
+        first = next(raw for conn, _, raw in r.messages(connections=[c]))
+        m = ts.deserialize_cdr(first, JS)
+        assert list(m.position) == pytest.approx(_js(0)['position']) and list(m.name) == ['j0', 'j1']
