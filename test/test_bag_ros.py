@@ -373,3 +373,89 @@ def test_bag_analysis_equals_batch_analysis(recorded):
     be = {(e['topic'], e['signal']): e for e in batch['effort']}
     for e in bag['effort']:
         assert e['rms'] == pytest.approx(be[(e['topic'], e['signal'])]['rms'], rel=1e-9)
+
+
+def test_player_clock_offset_loop(recorded, ros_domain):
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from admt_ros.ros.msgs import QOS
+    from admt_ros.ros.player import BagPlayer
+    d, res = recorded
+    r = BagReader(d)
+    lo, hi = r.time_range()
+    offset = 0.5 * (hi - lo) * 1e-9
+    expect = [m.publish_time for m in r.messages(topics=['/continuum/joint_states'],
+                                                 start_ns=lo + int(offset * 1e9))]
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    js, clk = [], []
+    try:
+        lis = rclpy.create_node('listener2', context=ctx)
+        lis.create_subscription(JointState, '/continuum/joint_states', js.append, QOS)
+        lis.create_subscription(Clock, '/clock', clk.append, QOS)
+        player = BagPlayer(d, context=ctx, topics=['/continuum/joint_states', '/clock'], clock=True,
+                           start_offset=offset, loop=True, rate=50.0, wait_for_subscribers=1)
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(lis)
+        ex.add_node(player)
+        end = time.monotonic() + 30
+        while len(js) < 2 * len(expect) + 3 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        player.close()
+        ex.shutdown()
+    finally:
+        rclpy.shutdown(context=ctx)
+    stamps = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in js]
+    n = len(expect)
+    assert 0 < n < len(res.messages['/continuum/joint_states'])           # the offset skipped some
+    assert stamps[:n] == expect and stamps[n:2 * n] == expect               # looped
+    # /clock comes from the player (recorded /clock dropped): the state's sim time
+    clock_ns = [c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clk]
+    assert clock_ns[:n] == expect
+
+
+def test_recorder_discovers_all_and_stops_on_sigterm(ros_domain, tmp_path):
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from geometry_msgs.msg import PointStamped
+    from sensor_msgs.msg import JointState
+
+    from admt_ros.ros.msgs import QOS
+    bag = tmp_path / 'all'
+    proc = subprocess.Popen(node_command('bag_recorder') + ['--ros-args', '-p', f'output:={bag}',
+                                                            '-p', 'exclude:=^/ignored'],
+                            env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        node = rclpy.create_node('many', context=ctx)
+        pa = node.create_publisher(JointState, '/d/joint_states', QOS)
+        pb = node.create_publisher(PointStamped, '/d/tip', QOS)
+        pc = node.create_publisher(PointStamped, '/ignored/tip', QOS)
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        end = time.monotonic() + 20
+        while (pa.get_subscription_count() < 1 or pb.get_subscription_count() < 1) and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        time.sleep(0.3)
+        for k in range(20):
+            a, b = JointState(), PointStamped()
+            a.header.stamp.sec = b.header.stamp.sec = k
+            pa.publish(a)
+            pb.publish(b)
+            pc.publish(b)
+            ex.spin_once(timeout_sec=0.01)
+        time.sleep(0.5)
+        ex.shutdown()
+    finally:
+        rclpy.shutdown(context=ctx)
+    proc.send_signal(signal.SIGTERM)
+    out = proc.communicate(timeout=20)[0]
+    assert proc.returncode == 0, out
+    assert 'bag_recorder: wrote' in out and '/d/tip: 20' in out and '/d/joint_states: 20' in out
+    r = BagReader(bag)
+    assert r.metadata is not None and '/ignored/tip' not in r.topics
+    assert r.topics['/d/tip'].message_count == 20
