@@ -232,3 +232,27 @@ def test_independent_rosbag2_reader_opens_split_bag(tmp_path):
         first = next(raw for conn, _, raw in r.messages(connections=[c]))
         m = ts.deserialize_cdr(first, JS)
         assert list(m.position) == pytest.approx(_js(0)['position']) and list(m.name) == ['j0', 'j1']
+
+
+def test_bag_cli_info_reindex_convert(tmp_path, capsys):
+    import argparse
+    import json as _json
+
+    from admt_ros.bag import bag_cli
+    d = tmp_path / 'bag'
+    _write(d, 50)
+    ap = argparse.ArgumentParser()
+    bag_cli.add_arguments(ap)
+    assert bag_cli.run(ap.parse_args(['info', str(d), '--json'])) == 0
+    info = _json.loads(capsys.readouterr().out)
+    assert info['topics']['/p/joint_states'] == {'type': JS, 'count': 50}
+    assert info['publish_time_start_s'] == 0.0 and info['publish_time_end_s'] == pytest.approx(0.049)
+    assert bag_cli.run(ap.parse_args(['convert', str(d), str(tmp_path / 'z'), '--compression', 'lz4',
+                                      '--topic', '/p/joint_states'])) == 0
+    r = BagReader(tmp_path / 'z')
+    assert list(r.topics) == ['/p/joint_states']
+    assert [m.data for m in r.messages()] == [m.data for m in BagReader(d).messages(topics=['/p/joint_states'])]
+    assert bag_cli.run(ap.parse_args(['reindex', str(d)])) == 0
+    assert 'repaired nothing' in capsys.readouterr().out
+    assert bag_cli.run(ap.parse_args(['info', str(tmp_path / 'nothing')])) == 1
+    assert 'does not exist' in capsys.readouterr().err

@@ -27,7 +27,7 @@ def run(args) -> int:
     from .writer import BagError
     try:
         if args.bag_command == 'info':
-            info = BagReader(args.bag).info()
+            info = BagReader(args.bag).info(sim_time=True)
             if args.json:
                 print(json.dumps(info, indent=2))
                 return 0
@@ -35,7 +35,10 @@ def run(args) -> int:
             print(f'files:        {", ".join(info["files"])}'
                   + ('' if info['has_metadata_yaml'] else '  (no metadata.yaml)'))
             print(f'messages:     {info["message_count"]}')
-            print(f'duration:     {info["duration_s"]:.3f} s')
+            print(f'duration:     {info["duration_s"]:.3f} s (receive time)')
+            if info.get('publish_time_start_s') is not None:
+                print(f'message time: {info["publish_time_start_s"]:.6f} .. {info["publish_time_end_s"]:.6f} s '
+                      '(header stamps: simulation time)')
             w = max((len(t) for t in info['topics']), default=5)
             for t, d in info['topics'].items():
                 print(f'  {t:<{w}}  {d["count"]:>8}  {d["type"]}')

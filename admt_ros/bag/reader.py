@@ -364,9 +364,17 @@ class BagReader:
                 if on_error == 'raise':
                     raise
 
-    def info(self) -> dict:
+    def publish_time_range(self):
+        """(first, last) publish_time in ns: the messages' own (sim) time; one pass."""
+        lo = hi = None
+        for m in self.messages():
+            lo = m.publish_time if lo is None else min(lo, m.publish_time)
+            hi = m.publish_time if hi is None else max(hi, m.publish_time)
+        return lo, hi
+
+    def info(self, sim_time: bool = False) -> dict:
         lo, hi = self.time_range()
-        return {'path': str(self.directory), 'files': [str(f.name) for f in self.files],
+        out = {'path': str(self.directory), 'files': [str(f.name) for f in self.files],
                 'has_metadata_yaml': self.metadata is not None,
                 'message_count': self.message_count,
                 'start_ns': lo, 'end_ns': hi,
@@ -374,6 +382,11 @@ class BagReader:
                 'topics': {n: {'type': t.type, 'count': t.message_count}
                            for n, t in sorted(self.topics.items())},
                 'problems': list(self.problems)}
+        if sim_time:
+            plo, phi = self.publish_time_range()
+            out['publish_time_start_s'] = None if plo is None else plo * 1e-9
+            out['publish_time_end_s'] = None if phi is None else phi * 1e-9
+        return out
 
 
 def open_bag(path) -> BagReader:
