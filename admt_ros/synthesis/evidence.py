@@ -85,6 +85,35 @@ def conditioning():
             'along_weakest': along, 'rest': float(np.linalg.norm(d - along * Vt[-1])), 'v_weakest': Vt[-1].tolist()}
 
 
+def grid_search(step_deg=0.5):
+    """Exhaustive check of the 5-point problem: for (psi0, phi0) on a grid the five equations are
+    linear in k; local minima of the smallest singular value of [1, cos b, -cos a, cos(a - b)]
+    are polished by least squares on all five unknowns. Returns distinct polished minima
+    (physical linkage key -> (k, psi0, phi0, |F|, count))."""
+    from scipy.ndimage import minimum_filter
+    from scipy.optimize import least_squares
+    system = hcm.FreudensteinSystem(PSI, PHI)
+    g = np.radians(np.arange(0.0, 360.0, step_deg))
+    P0, F0 = np.meshgrid(g, g, indexing='ij')
+    a = PSI[None, None, :] + P0[..., None]
+    b = PHI[None, None, :] + F0[..., None]
+    M = np.stack([np.ones_like(a), np.cos(b), -np.cos(a), np.cos(a - b)], axis=-1)
+    sv = np.linalg.svd(M, compute_uv=False)[..., -1]
+    loc = (sv == minimum_filter(sv, size=5, mode='wrap')) & (sv < 0.05)
+    found = {}
+    for i, j in np.argwhere(loc):
+        k = np.linalg.lstsq(M[i, j, :, :3], M[i, j, :, 3], rcond=None)[0]
+        r = least_squares(lambda z: system.evaluate(z[None])[0][0], np.r_[k, g[i], g[j]],
+                          xtol=1e-15, ftol=1e-15, gtol=1e-15)
+        y = hcm.representative(r.x)
+        res = float(np.max(np.abs(r.fun)))
+        key = (tuple(np.round(np.abs(1 / y[1:3]), 2)), f'{res:.1e}' if res > 1e-10 else 'root')
+        if key not in found:
+            found[key] = [y, res, 0]
+        found[key][2] += 1
+    return sorted(found.values(), key=lambda v: v[1]), int(loc.sum())
+
+
 def main():
     np.set_printoptions(precision=6, suppress=False)
     print('## Paper solutions in our equations\n')
@@ -140,6 +169,11 @@ def main():
         if cplx:
             ims = sorted({round(float(m.paths.imag[i]), 3) for i in cplx})
             print(f'  * complex end points: max |Im x| values {ims[:6]}')
+    mins, ncand = grid_search()
+    print(f'\n## Exhaustive 5-point check (grid 0.5 deg in psi0, phi0; {ncand} local minima polished)\n')
+    for y, res, cnt in mins:
+        print(f"* k = {np.round(y[:3], 6).tolist()}, psi0 = {math.degrees(y[3]):.4f}, phi0 = {math.degrees(y[4]):.4f} deg:"
+              f" |F| = {res:.2e} ({'root' if res < 1e-10 else 'least-squares minimum, not a root'}; {cnt} minima)")
     s3 = fr.solve_three(PSI[:3], PHI[:3])
     print(f'\n## Three points (Table 1, i = 1..3)\n\n* k = {np.round(s3.k, 6).tolist()}, lengths '
           f'{np.round(s3.lengths, 5).tolist()}, residuals {np.array2string(s3.residuals, precision=2)}, '
