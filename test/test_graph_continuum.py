@@ -96,7 +96,7 @@ def test_bad_commands_are_rejected_counted_and_timeout_gives_zero_effort(ros_dom
     try:
         plant = PlantNode('continuum', context=ctx, parameter_overrides=[
             Parameter('time_mode', value='realtime'), Parameter('dt', value=1e-3),
-            Parameter('command_timeout', value=0.3), Parameter('damping', value=True)])
+            Parameter('command_timeout', value=2.0), Parameter('damping', value=True)])
         talker = rclpy.create_node('talker', context=ctx)
         pub = talker.create_publisher(JointState, '/continuum/effort_command', QOS)
         seen = []
@@ -109,6 +109,12 @@ def test_bad_commands_are_rejected_counted_and_timeout_gives_zero_effort(ros_dom
             end = time.monotonic() + sec
             while time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
+
+        def spin_until(cond, timeout=20.0):
+            end = time.monotonic() + timeout
+            while not cond() and time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+            return cond()
         spin(0.2)
         end = time.monotonic() + 10
         while pub.get_subscription_count() < 1 and time.monotonic() < end:
@@ -116,17 +122,17 @@ def test_bad_commands_are_rejected_counted_and_timeout_gives_zero_effort(ros_dom
         spin(0.2)
         good = JointState(name=list(plant.model.input_names), effort=[0.5] * 8)
         pub.publish(good)
-        spin(0.1)
-        assert np.allclose(plant.u, 0.5)
+        assert spin_until(lambda: np.allclose(plant.u, 0.5))
         pub.publish(JointState(name=['a'] * 8, effort=[1.0] * 8))                        # wrong names
         pub.publish(JointState(name=list(plant.model.input_names), effort=[1.0] * 7))    # wrong count
         pub.publish(JointState(name=list(plant.model.input_names), effort=[float('nan')] * 8))
-        spin(0.1)
+        assert spin_until(lambda: plant.counts['rejected_commands'] == 3)
+        spin(0.05)
         assert plant.counts['rejected_commands'] == 3
         assert np.allclose(plant.u, 0.5)             # the last valid command is kept
-        assert np.allclose(seen[-1].effort, 0.5)
-        spin(0.6)                                    # > command_timeout without a valid command
-        assert plant._timed_out
+        assert spin_until(lambda: np.allclose(seen[-1].effort, 0.5))
+        # > command_timeout (2 s) without a valid command
+        assert spin_until(lambda: plant._timed_out and len(seen) and np.allclose(seen[-1].effort, 0.0))
         assert np.allclose(seen[-1].effort, 0.0)     # zero effort applied, and published as applied
         ex.shutdown()
         plant.destroy_node()

@@ -6,12 +6,12 @@ here in batch mode through the same objects the ROS graph uses.
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from ..core import scenario as scn
+from ..core.progress import progress_bar
 from ..core.sim import simulate
 
 CASES = ('point_to_point', 'disturbance', 'circle')
@@ -71,7 +71,7 @@ def reproduce(duration=None, dt=None, progress=True):
     runs = []
     results = {}
     items = [(c, k, None) for c in CASES for k in CONTROLLERS] + [('circle', 'smbsc', 'sign')]
-    bar = _bar(len(items), progress)
+    bar = progress_bar(len(items), 'continuum cases', progress)
     for case, ctrl, sw in items:
         res, plant = run_case(case, ctrl, duration, dt, sw)
         m = metrics(case, ctrl if sw is None else f'{ctrl}_{sw}', res, plant)
@@ -84,17 +84,6 @@ def reproduce(duration=None, dt=None, progress=True):
         bar.update(1)
     bar.close()
     return runs, results
-
-
-def _bar(total, enabled):
-    try:
-        from tqdm import tqdm
-        return tqdm(total=total, disable=not enabled, desc='continuum cases', file=sys.stderr)
-    except ImportError:  # pragma: no cover
-        class _B:
-            def update(self, n): pass
-            def close(self): pass
-        return _B()
 
 
 def table(runs) -> str:

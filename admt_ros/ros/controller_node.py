@@ -7,8 +7,6 @@ the same command again.
 """
 from __future__ import annotations
 
-import array
-
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -18,7 +16,7 @@ from ..core import registry
 from ..core.params import Param, ParameterError, validate
 from ..core.scenario import controller_model_params
 from . import msgs
-from .node_util import Throttle, declare, overrides_with_prefix, run_node
+from .node_util import Throttle, declare, kind_main, overrides_with_prefix
 
 
 class ControllerNode(Node):
@@ -107,8 +105,8 @@ class ControllerNode(Node):
             self._idx_cache[names] = idx
         if len(msg.position) != len(names) or len(msg.velocity) != len(names):
             return self._reject('joint_states needs one position and one velocity per name')
-        q = _arr(msg.position)[idx]
-        qd = _arr(msg.velocity)[idx]
+        q = msgs.as_array(msg.position)[idx]
+        qd = msgs.as_array(msg.velocity)[idx]
         t = t_ns * 1e-9
         ref = self.reference(t)
         u = np.asarray(self.law.compute(t, q, qd, ref), float)
@@ -128,16 +126,5 @@ class ControllerNode(Node):
         self.counts['answered'] += 1
 
 
-def _arr(seq):
-    if isinstance(seq, array.array):
-        return np.frombuffer(seq, dtype=np.float64)
-    return np.asarray(seq, float)
-
-
 def main(kind: str, argv=None) -> int:
-    try:
-        registry.controller_class(kind)
-    except ParameterError as exc:
-        print(f'{kind}_controller: error: {exc}')
-        return 2
-    return run_node(lambda: ControllerNode(kind), f'{kind}_controller', argv)
+    return kind_main(kind, 'controller', registry.controller_class, ControllerNode, argv)

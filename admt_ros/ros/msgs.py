@@ -33,6 +33,13 @@ def dbl(a) -> array.array:
     return array.array('d', np.asarray(a, dtype=np.float64).tobytes())
 
 
+def as_array(seq) -> np.ndarray:
+    """A message's float64 sequence as a numpy array (zero-copy for array.array)."""
+    if isinstance(seq, array.array):
+        return np.frombuffer(seq, dtype=np.float64)
+    return np.asarray(seq, dtype=np.float64)
+
+
 def set_stamp(stamp: Time, t_ns: int) -> None:
     stamp.sec, stamp.nanosec = ns_to_stamp(int(t_ns))
 

@@ -109,3 +109,13 @@ def run_node(make_node, name: str, argv=None) -> int:
     finally:
         if rclpy.ok():
             rclpy.shutdown()
+
+
+def kind_main(kind: str, suffix: str, lookup, factory, argv=None) -> int:
+    """main() of a generic node: unknown kind -> one line, exit 2; else run factory(kind)."""
+    name = f'{kind}_{suffix}'
+    try:
+        lookup(kind)
+    except ParameterError as exc:
+        return fail(name, exc)
+    return run_node(lambda: factory(kind), name, argv)

@@ -16,10 +16,10 @@ from visualization_msgs.msg import MarkerArray
 
 from ..core import registry
 from ..core.interfaces import ModelError
-from ..core.params import Param, ParameterError, validate
+from ..core.params import Param, validate
 from ..core.sim import dt_to_ns
 from . import msgs
-from .node_util import Throttle, declare, run_node
+from .node_util import Throttle, declare, kind_main
 
 NODE_PARAMS = (
     Param('time_mode', 'lockstep', 'lockstep: wait for the command answering each state; realtime: wall-clock timer',
@@ -223,8 +223,7 @@ class PlantNode(Node):
         vals = getattr(msg, self.field)
         if len(vals) != len(names):
             return self._reject(f'effort_command has {len(vals)} {self.field} values for {len(names)} names')
-        u = np.frombuffer(vals, dtype=np.float64)[idx] if isinstance(vals, __import__('array').array) \
-            else np.asarray(vals, float)[idx]
+        u = msgs.as_array(vals)[idx]
         if not np.all(np.isfinite(u)):
             return self._reject('effort_command has non-finite values')
         return u.copy()
@@ -277,14 +276,5 @@ class PlantNode(Node):
         self._advance(u)
 
 
-def make(kind, argv=None):
-    return PlantNode(kind)
-
-
 def main(kind: str, argv=None) -> int:
-    try:
-        registry.plant_class(kind)
-    except ParameterError as exc:
-        print(f'{kind}_plant: error: {exc}')
-        return 2
-    return run_node(lambda: PlantNode(kind), f'{kind}_plant', argv)
+    return kind_main(kind, 'plant', registry.plant_class, PlantNode, argv)
