@@ -55,10 +55,13 @@ def main():
     vals = list(np.linspace(1e-4, 8e-4, 8 if quick else 16))
     cycles = 12 if quick else 30
     sweep = {}
+    load0 = os.getloadavg()[0]
     for w in (1, 2):
         t0 = time.perf_counter()
+        c0 = time.process_time()
         b = nl.bifurcation('clearance', vals, {'configuration': 'clearance'}, cycles, 5, workers=w, progress=False)
         sweep[f'workers_{w}'] = time.perf_counter() - t0
+        sweep[f'cpu_{w}'] = time.process_time() - c0
     sim_total = len(vals) * cycles * 60.0 / 70.0
     res['bifurcation_sweep'] = {
         'parameter': 'clearance', 'values': len(vals), 'cycles_per_run': cycles,
@@ -66,7 +69,10 @@ def main():
         'runs_per_s_2_cores': len(vals) / sweep['workers_2'],
         'simulated_s_per_wall_s_2_cores': sim_total / sweep['workers_2'],
         'parallel_speedup': sweep['workers_1'] / sweep['workers_2'], 'cpu_count': os.cpu_count(),
-        'load_average_1min_at_end': os.getloadavg()[0],   # other processes sharing the cores
+        # serial CPU time vs wall time shows how much of a core this process got: when other jobs
+        # load the machine beyond its cores, the 2-process speed-up cannot show
+        'cpu_s_1_core': sweep['cpu_1'], 'cpu_share_of_serial_run': sweep['cpu_1'] / sweep['workers_1'],
+        'load_average_1min_before': load0, 'load_average_1min_at_end': os.getloadavg()[0],
         'distinct_poincare_points': b['distinct']}
     res['goal_at_least_real_time'] = bool(res['clearance']['lockstep_real_time_factor'] >= 1.0)
     print(json.dumps(res, indent=2))
