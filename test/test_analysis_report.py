@@ -145,3 +145,12 @@ def test_cli_bad_input(tmp_path, capsys):
     assert 'b_0.mcap' in err and 'at byte' in err and 'Traceback' not in err
     assert acli.run(ap.parse_args([str(tmp_path / 'missing')])) == 1
     assert 'does not exist' in capsys.readouterr().err
+
+
+def test_time_window_restricts_analysis(tmp_path):
+    _make_bag(tmp_path / 'b', n=400)
+    rep, _ = acli.analyze(tmp_path / 'b', t_start=1.0, t_end=2.0)
+    a = _entry(rep, '/arm/joint_states', 'a')
+    assert a['n_samples'] == 101 and a['mse'] == pytest.approx(0.01)
+    sv = next(e for e in rep['sperling'] if e['axis'] == 'vertical')
+    assert sv['n_samples'] == 201

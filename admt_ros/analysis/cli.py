@@ -42,10 +42,13 @@ def add_arguments(p):
     p.add_argument('--window', type=float, default=5.0, metavar='S',
                    help='Sperling window length in s (0: whole record only; default 5)')
     p.add_argument('--band', type=float, nargs=2, default=(0.5, 30.0), metavar=('LO', 'HI'))
+    p.add_argument('--start', type=float, default=None, metavar='S',
+                   help='ignore messages stamped before S seconds (e.g. a start-up transient)')
+    p.add_argument('--end', type=float, default=None, metavar='S', help='ignore messages stamped after S seconds')
     p.add_argument('--quiet', action='store_true')
 
 
-def analyze(bag, opt: Options | None = None, topics=None):
+def analyze(bag, opt: Options | None = None, topics=None, t_start=None, t_end=None):
     """(report dict, SeriesStore) for a bag path; raises BagError only if unreadable."""
     from ..bag.reader import BagReader
     from .tracking import SeriesStore
@@ -54,7 +57,7 @@ def analyze(bag, opt: Options | None = None, topics=None):
     want = list(topics or [])
     for t in want + list((opt.sperling_topics if opt else ()) or ()):
         r.require(t)
-    store = SeriesStore.from_reader(r, topics=want or None)
+    store = SeriesStore.from_reader(r, topics=want or None, t_start=t_start, t_end=t_end)
     rep = build_report(store, opt, bag=str(bag), problems=r.problems)
     return rep, store
 
@@ -64,7 +67,7 @@ def run(args) -> int:
     opt = Options(sperling_topics=tuple(args.sperling_topic), sperling_method=args.sperling_method,
                   sperling_window_s=args.window, band=tuple(args.band))
     try:
-        rep, store = analyze(args.bag, opt, args.topic)
+        rep, store = analyze(args.bag, opt, args.topic, args.start, args.end)
     except BagError as exc:
         print(f'admt-ros analyze: error: {exc}', file=sys.stderr)
         return 1

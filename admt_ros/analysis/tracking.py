@@ -65,9 +65,12 @@ class Series:
 class SeriesStore:
     """Accumulates messages per topic (offline from a bag, or live from subscriptions)."""
 
-    def __init__(self):
+    def __init__(self, t_start: float | None = None, t_end: float | None = None):
         self.series: dict[str, Series] = {}
         self.skipped: dict[str, str] = {}
+        # keep only messages whose stamp lies in [t_start, t_end] (s of message time)
+        self.lo = None if t_start is None else int(round(t_start * 1e9))
+        self.hi = None if t_end is None else int(round(t_end * 1e9))
 
     def add(self, topic: str, type_name: str, msg, log_time_ns: int | None = None):
         if type_name not in SUPPORTED:
@@ -80,6 +83,8 @@ class SeriesStore:
             t = stamp_ns(msg)
         except AttributeError:
             t = int(log_time_ns or 0)
+        if (self.lo is not None and t < self.lo) or (self.hi is not None and t > self.hi):
+            return
 
         def put(name, values):
             s.fields.setdefault(name, []).append(np.asarray(values, dtype=float))
@@ -141,8 +146,8 @@ class SeriesStore:
         return store
 
     @classmethod
-    def from_reader(cls, reader, topics=None):
-        store = cls()
+    def from_reader(cls, reader, topics=None, t_start=None, t_end=None):
+        store = cls(t_start, t_end)
         sel = [n for n, t in reader.topics.items() if t.type in SUPPORTED]
         if topics is not None:
             sel = [n for n in sel if n in set(topics)]
