@@ -137,3 +137,18 @@ def test_no_real_solution_is_reported_with_residual():
     assert 'no real solution' in str(ei.value)
     assert ei.value.residual is not None and ei.value.residual > 1e-3
     assert hcm.multistart(psi, phi, starts=24).solutions == []
+
+
+def test_five_point_roots_by_independent_grid_search(r5):
+    """Independent of the continuation: minima of the consistency singular value on a
+    (psi0, phi0) grid, polished by least squares, give the HCM's linkage as the only root."""
+    from admt_ros.synthesis.evidence import grid_search
+    mins, _ = grid_search(step_deg=2.0)
+    roots = [y for y, res, _ in mins if res < 1e-10]
+    assert len(roots) == 1
+    y = roots[0]
+    s = r5.best
+    assert np.allclose(y[:3], s.k, atol=1e-8)
+    assert abs(fr.wrap_pi(y[3] - s.psi0)) < 1e-8 and abs(fr.wrap_pi(y[4] - s.phi0)) < 1e-8
+    # the other minima are not roots: the HCM must not (and does not) report them
+    assert all(res > 1e-5 for _, res, _ in mins[1:])
