@@ -159,3 +159,34 @@ def test_outputs_and_markers_are_finite(coach):
     assert len(q) == len(coach.joint_names) == 27
     g = TrainPlant(vehicle='passenger', speed=60.0, track_class=5, track_length=3000.0, imu_gravity=True)
     assert g.outputs(0.0, g.initial_state())['imu_centre'].values[2] == pytest.approx(9.81)
+
+
+def test_uniform_alignment_and_crosslevel_are_rigid_motions(coach, wagon):
+    # a uniform lateral shift of the track moves every body by the shift; a uniform
+    # cross-level c rolls the whole vehicle rigidly about the rail-level axis:
+    # roll = c / (2 b0), y = -h roll for a body whose CoG is h above the rail
+    for plant in (coach, wagon):
+        d = plant.ss.discretise(0.002)
+        b0 = plant.vp['contact_semi_spacing']
+        N = 20000                                   # 40 s: the 0.6 Hz sway (zeta 0.07) settles
+        ramp = 0.5 - 0.5 * np.cos(np.pi * np.clip(np.arange(N) / 1500.0, 0, 1))
+        for ch, amp in ((1, 0.01), (2, 0.004)):
+            W = np.zeros((N, 12))
+            W[:, ch::3] = amp * ramp[:, None]
+            X = train_mbs.run_block(d, np.zeros(2 * plant.n), W, np.zeros((N, plant.nu)))
+            q = dict(zip(plant.joint_names, X[-1, :plant.n]))
+            roll = amp / (2 * b0) if ch == 2 else 0.0
+            for b in plant.mbs.bodies:
+                for dof, val in ((d_, q[f'{b.name}_{d_}']) for d_ in b.dofs):
+                    if dof == 'y':
+                        want = amp if ch == 1 else -b.cog[2] * roll
+                    elif dof == 'roll':
+                        want = roll
+                    else:
+                        want = 0.0
+                    # the freight side frames have no roll coordinate, so a rigid roll is not
+                    # exactly in its configuration space: the side frames follow their stiff
+                    # axle-box contacts (at axle height, not at the spring-set height), which
+                    # shifts the bolsters and body by (0.5 - 0.475) m * roll
+                    tol = 2e-3 * amp if (plant is coach or ch == 1) else 0.03 * amp
+                    assert val == pytest.approx(want, abs=tol), (b.name, dof, ch, val, want)
