@@ -182,6 +182,8 @@ def test_uniform_alignment_and_crosslevel_are_rigid_motions(coach, wagon):
                         want = amp if ch == 1 else -b.cog[2] * roll
                     elif dof == 'roll':
                         want = roll
+                    elif dof == 'z':
+                        want = b.cog[1] * roll          # side frames sit off the centre line
                     else:
                         want = 0.0
                     # the freight side frames have no roll coordinate, so a rigid roll is not
