@@ -149,7 +149,7 @@ class MamdaniFuzzy(ControlLaw):
     PARAMS = (
         Param('e_gain', [100.0], 'input scaling of e = q - q_d (1 or one per joint); |ke e| >= 1 saturates',
               '1/m or 1/rad', 'float_array', min=0.0, exclusive_min=True),
-        Param('de_gain', [5.0], "input scaling of e' (1 or one per joint)", 's/m or s/rad', 'float_array',
+        Param('de_gain', [1.0], "input scaling of e' (1 or one per joint)", 's/m or s/rad', 'float_array',
               min=0.0, exclusive_min=True),
         Param('u_gain', [400.0], 'output gain: effort at normalised output 1 (1 or one per joint)', 'N or N m',
               'float_array', min=0.0),
