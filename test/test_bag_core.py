@@ -256,3 +256,27 @@ def test_bag_cli_info_reindex_convert(tmp_path, capsys):
     assert 'repaired nothing' in capsys.readouterr().out
     assert bag_cli.run(ap.parse_args(['info', str(tmp_path / 'nothing')])) == 1
     assert 'does not exist' in capsys.readouterr().err
+
+
+def test_generated_decoder_equals_reference_interpreter():
+    """The generated little-endian decoder and the reference interpreter agree, and a
+    truncated payload still gives the interpreter's one-line CdrError."""
+    from admt_ros.bag.cdr import Codec
+    msg = {'header': {'stamp': {'sec': 5, 'nanosec': 9}, 'frame_id': 'abc'},
+           'status': [{'level': 2, 'name': 'n1', 'message': 'm', 'hardware_id': 'h',
+                       'values': [{'key': 'k', 'value': 'v'}, {'key': 'k2', 'value': ''}]},
+                      {'level': 0, 'name': '', 'message': '', 'hardware_id': '', 'values': []}]}
+    for ty, m in (('diagnostic_msgs/msg/DiagnosticArray', msg),
+                  ('sensor_msgs/msg/Imu', {'header': msg['header'], 'orientation_covariance': [1.0] * 9,
+                                           'angular_velocity_covariance': [2.0] * 9,
+                                           'linear_acceleration_covariance': [3.0] * 9,
+                                           'linear_acceleration': {'x': 1.0, 'y': 2.0, 'z': 3.0}}),
+                  (JS, _js(7, 3))):
+        c = Codec(ty, msgdefs.full_text(ty))
+        b = c.encode(m)
+        fast = c.decode(b)
+        c._e, c._b = '<', memoryview(b)[4:]
+        ref, _ = c._dec(c.root, 0)
+        assert fast == ref and c.encode(fast) == b
+        with pytest.raises(CdrError, match='truncated or malformed'):
+            c.decode(b[:len(b) - 3] if ty != 'sensor_msgs/msg/Imu' else b[:30])

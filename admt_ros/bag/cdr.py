@@ -120,6 +120,7 @@ class Codec:
         self.type_name = type_name
         self.types = parse_schema(type_name, schema_text)
         self.root = self.types['__root__']
+        self._fast = None
         for key, fields in self.types.items():
             if key == '__root__':
                 continue
@@ -135,6 +136,14 @@ class Codec:
         rep = buf[1]
         if buf[0] != 0 or rep not in (0, 1):
             raise CdrError(f'{self.type_name}: unsupported CDR encapsulation {bytes(buf[:4]).hex()}')
+        if rep == 1:
+            fast = self._fast
+            if fast is None:
+                fast = self._fast = _compile_le(self.types, self.root)
+            try:
+                return fast(buf[4:], 0)[0]
+            except (struct.error, IndexError, ValueError, CdrError):
+                pass                    # the interpreter below names the problem
         self._e = '<' if rep == 1 else '>'
         self._b = buf[4:]
         try:
@@ -265,6 +274,91 @@ class Codec:
             out.extend(s)
         else:
             self._enc(ft, v if v is not None else {})
+
+
+def _new_msg(t, d):
+    m = Msg.__new__(Msg)
+    m._type = t
+    m.__dict__.update(d)
+    return m
+
+
+def _compile_le(types: dict, root: str):
+    """Generate straight-line little-endian decoders (one Python function per type).
+
+    Same semantics as ``Codec._dec`` (the reference interpreter; tests compare both):
+    alignment relative to the end of the encapsulation header, numeric arrays -> numpy.
+    """
+    env = {'np': np, '_new': _new_msg, 'CdrError': CdrError, '_len': len}
+    structs = {}
+
+    def st(code):
+        name = f'_S_{code}'
+        if name not in structs:
+            structs[name] = struct.Struct('<' + code).unpack_from
+            env[name] = structs[name]
+        return name
+
+    env['_U32'] = struct.Struct('<I').unpack_from
+    names = {}
+    for k in types:
+        if k != '__root__':
+            names[k] = 'dec_' + re.sub(r'\W', '_', k)
+    src = []
+    for k, fields in types.items():
+        if k == '__root__':
+            continue
+        L = [f'def {names[k]}(b, o):', '    n_b = _len(b)', '    d = {}']
+        for fname, ft, kind, length in fields:
+            key = repr(fname)
+            if kind is None:
+                if ft in _PRIM:
+                    code, size = _PRIM[ft]
+                    if size > 1:
+                        L.append(f'    o = (o + {size - 1}) & {-size}')
+                    L.append(f'    d[{key}] = {st(code)}(b, o)[0]; o += {size}')
+                elif ft == 'string':
+                    L += ['    o = (o + 3) & -4', '    n = _U32(b, o)[0]; o += 4',
+                          '    if o + n > n_b: raise CdrError("string past the end")',
+                          f'    d[{key}] = bytes(b[o:o + n - 1]).decode("utf-8", "replace") if n else ""; o += n']
+                elif ft == 'wstring':
+                    L += ['    o = (o + 3) & -4', '    n = _U32(b, o)[0]; o += 4',
+                          f'    d[{key}] = bytes(b[o:o + 2 * n]).decode("utf-16-le", "replace"); o += 2 * n']
+                else:
+                    L.append(f'    d[{key}], o = {names[ft]}(b, o)')
+                continue
+            if kind == 'seq':
+                L += ['    o = (o + 3) & -4', '    c = _U32(b, o)[0]; o += 4']
+            else:
+                L.append(f'    c = {length}')
+            if ft in _PRIM:
+                code, size = _PRIM[ft]
+                dt = f'_DT_{code}'
+                env[dt] = np.dtype(_NP[code]).newbyteorder('<')
+                if size > 1:
+                    L.append(f'    if c: o = (o + {size - 1}) & {-size}')
+                L += [f'    e = o + c * {size}',
+                      '    if e > n_b: raise CdrError("array past the end")',
+                      f'    d[{key}] = np.frombuffer(b, {dt}, c, o).copy() if c else np.empty(0, {dt})',
+                      '    o = e']
+            elif ft == 'string':
+                L += ['    lst = []', '    for _ in range(c):', '        o = (o + 3) & -4',
+                      '        n = _U32(b, o)[0]; o += 4',
+                      '        if o + n > n_b: raise CdrError("string past the end")',
+                      '        lst.append(bytes(b[o:o + n - 1]).decode("utf-8", "replace") if n else ""); o += n',
+                      f'    d[{key}] = lst']
+            elif ft == 'wstring':
+                L += ['    lst = []', '    for _ in range(c):', '        o = (o + 3) & -4',
+                      '        n = _U32(b, o)[0]; o += 4',
+                      '        lst.append(bytes(b[o:o + 2 * n]).decode("utf-16-le", "replace")); o += 2 * n',
+                      f'    d[{key}] = lst']
+            else:
+                L += ['    lst = []', '    for _ in range(c):', f'        v, o = {names[ft]}(b, o)',
+                      '        lst.append(v)', f'    d[{key}] = lst']
+        L.append(f'    return _new({k!r}, d), o')
+        src.append('\n'.join(L))
+    exec(compile('\n\n'.join(src), f'<cdr {root}>', 'exec'), env)   # noqa: S102 - generated from the schema
+    return env[names[root]]
 
 
 _CACHE: dict = {}
