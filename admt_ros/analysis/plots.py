@@ -94,6 +94,7 @@ def make_plots(store, rep: dict, outdir, opt: Options | None = None) -> list[str
         ax2.semilogx(ff, sp.weighting(ff, axis, 'comfort'), 'r--', lw=1, label=f'B comfort {axis} (Eq. 4)')
         ax2.set_ylabel('B(f)')
         ax[1].set_xlabel('f [Hz]')
+        ax[1].set_ylabel('peak amplitude [cm/s²]')
         ax[1].axvspan(0.5, 30, color='0.9', zorder=-1)
         ax2.legend(fontsize=7, loc='upper right')
         fig.tight_layout()
