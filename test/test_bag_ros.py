@@ -459,3 +459,50 @@ def test_recorder_discovers_all_and_stops_on_sigterm(ros_domain, tmp_path):
     r = BagReader(bag)
     assert r.metadata is not None and '/ignored/tip' not in r.topics
     assert r.topics['/d/tip'].message_count == 20
+
+
+def test_recorder_that_cannot_keep_up_counts_drops(ros_domain, tmp_path):
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from admt_ros.ros.msgs import QOS
+    from admt_ros.ros.recorder import BagRecorder, format_summary
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        node = rclpy.create_node('burst', context=ctx)
+        pub = node.create_publisher(JointState, '/s/joint_states', QOS)
+        rec = BagRecorder(output=tmp_path / 'slow', topics=['/s/joint_states'], context=ctx,
+                          parameter_overrides=[Parameter('max_queue', value=3)])
+        slow_write = rec.writer.write
+
+        def write(*a, **k):                     # a writer far slower than the publisher
+            time.sleep(0.02)
+            return slow_write(*a, **k)
+        rec.writer.write = write
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(node)
+        ex.add_node(rec)
+        end = time.monotonic() + 10
+        while pub.get_subscription_count() < 1 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        m = JointState()
+        for k in range(100):
+            m.header.stamp.sec = k
+            pub.publish(m)
+            ex.spin_once(timeout_sec=0.001)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.02)
+        s = rec.close()
+        ex.shutdown()
+    finally:
+        rclpy.shutdown(context=ctx)
+    d = s['dropped'].get('/s/joint_states', 0)
+    n = s['topics']['/s/joint_states']
+    assert d > 0 and n > 0
+    assert n == BagReader(tmp_path / 'slow').topics['/s/joint_states'].message_count
+    assert n == rec.counts['/s/joint_states'] and n + d <= 100   # every received message is stored or counted
+    assert f'(DROPPED {d})' in format_summary(s)
