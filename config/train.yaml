@@ -13,6 +13,7 @@
 # Parameters of the generic plant node (dt, duration, wait_for_command...) go beside these.
 train_plant:
   ros__parameters:
+    wait_for_command: false   # plant-node parameter: free-run (the train needs no controller; the batch path ignores it)
     vehicle: passenger   # vehicle model
     speed: 50.0   # m/s, running speed v
     track_class: 5   # US FRA track class of Table 5 (1 worst ... 6 best)
