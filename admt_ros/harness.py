@@ -211,14 +211,15 @@ def signals_from_messages(spec: GraphSpec, messages: dict) -> SimResult:
     order = lambda names, want: [list(names).index(n) for n in want]  # noqa: E731
     Q = np.empty((N, nq))
     QD = np.empty((N, nq))
-    E = np.zeros((N, nu))
+    ne = len(js[stamps[0]].effort) if N else 0
+    E = np.zeros((N, ne))
     for k, s in enumerate(stamps):
         m = js[s]
         idx = order(m.name, spec.joint_names)
         Q[k] = np.asarray(m.position)[idx]
         QD[k] = np.asarray(m.velocity)[idx]
-        if nu and len(m.effort) == nu:
-            E[k] = np.asarray(m.effort)
+        if ne:
+            E[k] = np.asarray(m.effort)[idx]
     U = np.zeros((N, nu))
     QR = QDR = QDDR = None
     ref_task = {}

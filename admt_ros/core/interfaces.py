@@ -131,8 +131,30 @@ class PlantModel(Configurable):
         raise NotImplementedError
 
     def applied_effort(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """The effort published in joint_states (the input actually applied)."""
+        """The input actually applied: one value per input, or one per joint."""
         return np.asarray(u, dtype=float)
+
+    def joint_efforts(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The effort of every joint (joint_names order), as joint_states carries it.
+
+        Inputs map onto the joint of the same name (four-bar: 'crank'); unactuated joints
+        carry zero. A plant whose inputs pair one-to-one with its joints in order (the
+        continuum arm's F_s1 -> s1 ...) maps by position. Otherwise the effort is empty.
+        """
+        e = np.asarray(self.applied_effort(t, x, u), dtype=float)
+        nq = len(self.joint_names)
+        if e.size == nq:
+            return e
+        idx = getattr(self, '_input_joint_idx', None)
+        if idx is None:
+            names = list(self.joint_names)
+            idx = [names.index(n) for n in self.input_names] if all(n in names for n in self.input_names) else []
+            self._input_joint_idx = idx
+        if idx and e.size == len(idx):
+            out = np.zeros(nq)
+            out[idx] = e
+            return out
+        return np.zeros(0)
 
     def outputs(self, t: float, x: np.ndarray) -> Mapping[str, Output]:
         """Task-space outputs, each published on ``<namespace>/<name>``."""

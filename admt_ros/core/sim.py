@@ -44,7 +44,7 @@ class SimResult:
     q: np.ndarray
     qd: np.ndarray
     u: np.ndarray                    # command computed at t_k (applied over [t_k, t_k+1))
-    effort: np.ndarray               # plant.applied_effort(t_k, x_k, u_{k-1}): what joint_states carries
+    effort: np.ndarray               # plant.joint_efforts(t_k, x_k, u_{k-1}): what joint_states carries
     joint_names: tuple
     input_names: tuple
     q_ref: np.ndarray | None = None
@@ -79,7 +79,8 @@ def simulate(plant: PlantModel, controller: ControlLaw | None = None,
     Q = np.empty((N, nq))
     QD = np.empty((N, nq))
     U = np.zeros((N, nu))
-    E = np.zeros((N, nu))
+    ne = len(plant.joint_efforts(0.0, x, np.zeros(nu)))
+    E = np.zeros((N, ne))
     has_ref = reference is not None
     QR = np.empty((N, nq)) if has_ref else None
     QDR = np.empty((N, nq)) if has_ref else None
@@ -108,7 +109,7 @@ def simulate(plant: PlantModel, controller: ControlLaw | None = None,
             if record_outputs:
                 for name, o in ref.task.items():
                     rtask.setdefault(name, np.empty((N, len(o.values))))[k] = o.values
-        E[k] = plant.applied_effort(t, x, u_prev)
+        E[k] = plant.joint_efforts(t, x, u_prev)
         u = controller.compute(t, q, qd, ref) if controller is not None else zero_u
         U[k] = u
         u_prev = u

@@ -143,7 +143,7 @@ class PlantNode(Node):
         t_ns = self.t_ns
         t = t_ns * 1e-9
         q, qd = m.measure(self.x)
-        eff = m.applied_effort(t, self.x, self.u_applied)
+        eff = m.joint_efforts(t, self.x, self.u_applied)
         if not msgs.all_finite(q, qd, eff):
             return self._fail(f't={t:.6f}s: non-finite state; stopped (nothing published)')
         outs = m.outputs(t, self.x)
