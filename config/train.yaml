@@ -11,7 +11,11 @@
 #   [FRA] the FRA PSD fit in the form of W. Zhai, Vehicle-Track Coupled Dynamics (2020), k = 0.25;
 #   (estimate): a rigid-box / slender-bar estimate, no source (docs/train.md).
 # Parameters of the generic plant node (dt, duration, wait_for_command...) go beside these.
-train_plant:
+# Section '/**' (not 'train_plant'): the node runs in the /train namespace, and a params
+# file key 'train_plant' only matches a node /train_plant, so `train_plant --ros-args
+# --params-file config/train.yaml` would silently ignore it; '/**' matches both there and
+# in admt_ros.core.params.load_params_yaml (the batch path and the harness).
+/**:
   ros__parameters:
     wait_for_command: false   # plant-node parameter: free-run (the train needs no controller; the batch path ignores it)
     vehicle: passenger   # vehicle model
