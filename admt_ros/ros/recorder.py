@@ -180,9 +180,9 @@ class BagRecorder(Node):
             if th is not None and str(th).startswith('RIHS01_'):
                 h = str(th)
                 break
-        self.writer_add = (topic, type_name, _qos_dicts(infos, self.cfg['depth']), h or None)
+        add = (topic, type_name, _qos_dicts(infos, self.cfg['depth']), h or None)
         with self._cv:
-            self._q.append(('topic', self.writer_add))
+            self._q.append(('topic', add))
             self._cv.notify()
         self._stamp[topic] = _stamp_kind(type_name)
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
