@@ -71,3 +71,17 @@ def test_node_refuses_bad_parameters_at_startup(ros_domain, arg, name):
     assert r.returncode == 2
     lines = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.strip()]
     assert len(lines) == 1 and name in lines[0], lines
+
+
+def test_params_file_reaches_the_namespaced_node(ros_domain):
+    # config/train.yaml's '/**' section (wait_for_command: false) must reach /train/train_plant:
+    # otherwise the node would wait for an effort_command forever
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from admt_ros.core.scenario import config_dir
+    exe = Path(sys.executable).with_name('train_plant')
+    r = subprocess.run([str(exe), '--ros-args', '--params-file', str(config_dir() / 'train.yaml'),
+                        '-p', 'duration:=0.2'], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout + r.stderr

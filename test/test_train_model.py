@@ -192,3 +192,31 @@ def test_uniform_alignment_and_crosslevel_are_rigid_motions(coach, wagon):
                     # shifts the bolsters and body by (0.5 - 0.475) m * roll
                     tol = 2e-3 * amp if (plant is coach or ch == 1) else 0.03 * amp
                     assert val == pytest.approx(want, abs=tol), (b.name, dof, ch, val, want)
+
+
+@pytest.mark.parametrize('which', ['bounce', 'pitch'])
+def test_csv_profile_and_bogie_spacing_filter(tmp_path, which):
+    # a sinusoidal profile whose wavelength equals the bogie spacing 2a puts both bogies in
+    # phase (pure bounce, no pitch); twice the spacing puts them in anti-phase (pure pitch)
+    a = 9.5
+    lam = 2 * a if which == 'bounce' else 4 * a
+    ds = 0.05
+    s = np.arange(0, 40 * lam, ds)
+    z = 0.005 * np.sin(2 * np.pi * s / lam)
+    f = tmp_path / 'p.csv'
+    np.savetxt(f, np.column_stack([s, z]), delimiter=',', header='s,vertical', comments='')
+    v = 20.0
+    plant = TrainPlant(vehicle='passenger', speed=v, profile_csv=str(f), lead_in=lam, wavelength_band=[1.524, 304.8])
+    r = plant.simulate_fast(14.0)
+    q = r['x'][r['t'] > 8.0, :plant.n]          # after the lead-in transient
+    zc = q[:, plant.joint_names.index('carbody_z')]
+    th = q[:, plant.joint_names.index('carbody_pitch')]
+    if which == 'bounce':
+        assert np.ptp(zc) > 2e-3 and np.ptp(th) * a < 1e-2 * np.ptp(zc)
+    else:
+        assert np.ptp(th) * a > 2e-3 and np.ptp(zc) < 1e-2 * np.ptp(th) * a
+    # the response is at the passing frequency v / lambda
+    acc = r['acc'][r['t'] > 8.0, 0, 2]
+    spec = np.abs(np.fft.rfft(acc - acc.mean()))
+    fr = np.fft.rfftfreq(len(acc), 0.002)
+    assert fr[np.argmax(spec)] == pytest.approx(v / lam, rel=0.1)
