@@ -247,3 +247,11 @@ def test_outputs_markers_diagnostics(robot):
     assert all(np.all(np.isfinite(m.points)) for m in mk)
     d = robot.diagnostics(0.0, x)
     assert d['constraint_residual'] < 1e-14 and np.isfinite(d['energy'])
+
+
+def test_prr3_and_fuzzy_core_never_import_rclpy():
+    import subprocess
+    import sys
+    code = ('import sys, admt_ros.models.prr3, admt_ros.control.fuzzy, admt_ros.reproduce.prr3; '
+            'sys.exit(1 if "rclpy" in sys.modules else 0)')
+    assert subprocess.run([sys.executable, '-c', code]).returncode == 0
