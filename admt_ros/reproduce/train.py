@@ -122,7 +122,9 @@ def run_grid(cells, duration, dt=0.002, seed=0, method='spectral', workers=0, pr
             if bar:
                 bar.update()
     else:
-        with ProcessPoolExecutor(max_workers=workers) as ex:
+        # forkserver: safe even when the caller has threads (rclpy executors in a test session)
+        import multiprocessing as mp
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context('forkserver')) as ex:
             futs = [ex.submit(run_cell, tr, c, v, duration, dt, seed, method, band) for tr, c, v in cells]
             for f in as_completed(futs):
                 results.append(f.result())
