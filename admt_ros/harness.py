@@ -261,6 +261,7 @@ class HarnessResult:
     wall_time_s: float = 0.0
     plant_error: str | None = None
     record_dir: str | None = None
+    raw: dict = field(default_factory=dict)   # topic -> list of the CDR payloads received
 
 
 def _params_list(d: dict):
@@ -339,7 +340,8 @@ def _run_inprocess(spec: GraphSpec, domain: int, record_dir, timeout) -> Harness
         with contextlib.suppress(Exception):
             rclpy.shutdown(context=ctx)
     return HarnessResult(signals_from_messages(spec, coll.messages), coll.messages, spec,
-                         wall_time_s=wall, plant_error=err, record_dir=None if record_dir is None else str(record_dir))
+                         wall_time_s=wall, plant_error=err, record_dir=None if record_dir is None else str(record_dir),
+                         raw=coll.raw)
 
 
 def node_command(node: str) -> list:
@@ -429,7 +431,7 @@ def _run_subprocess(spec: GraphSpec, domain: int, record_dir, timeout) -> Harnes
     return HarnessResult(signals_from_messages(spec, coll.messages), coll.messages, spec,
                          returncodes={k: p.returncode for k, p in procs.items()}, logs=texts,
                          wall_time_s=wall, plant_error=err,
-                         record_dir=None if record_dir is None else str(record_dir))
+                         record_dir=None if record_dir is None else str(record_dir), raw=coll.raw)
 
 
 def _tail(f, n=800) -> str:

@@ -15,13 +15,13 @@ _ARRAY_TYPES = {'float_array': Parameter.Type.DOUBLE_ARRAY, 'int_array': Paramet
                 'str_array': Parameter.Type.STRING_ARRAY}
 
 
-def descriptor(p: Param) -> ParameterDescriptor:
+def descriptor(p: Param, dynamic: bool = True) -> ParameterDescriptor:
     units = f' [{p.units}]' if p.units else ''
     # dynamic typing: a wrongly typed value reaches our validator, which names the
     # parameter and the allowed values in one line (rclpy's own type error does not)
     return ParameterDescriptor(name=p.name, description=f'{p.description}{units}',
                                additional_constraints=p.allowed(), read_only=p.read_only,
-                               dynamic_typing=True)
+                               dynamic_typing=dynamic)
 
 
 def declare(node, specs, prefix: str = '') -> dict:
@@ -30,12 +30,16 @@ def declare(node, specs, prefix: str = '') -> dict:
     for p in specs:
         name = prefix + p.name
         default = p.default
+        dynamic = True
         if isinstance(default, (list, tuple)) and len(default) == 0:
+            # an empty list has no type: declare the array type (rclpy refuses a type
+            # together with dynamic typing)
             default = _ARRAY_TYPES.get(p.type, Parameter.Type.STRING_ARRAY)
+            dynamic = False
         elif isinstance(default, tuple):
             default = list(default)
-        node.declare_parameter(name, default, descriptor(p))
-        v = node.get_parameter(name).value
+        node.declare_parameter(name, default, descriptor(p, dynamic))
+        v = node.get_parameter_or(name, None).value
         raw[p.name] = p.default if v is None else (v.tolist() if hasattr(v, 'tolist') else v)
     return raw
 
