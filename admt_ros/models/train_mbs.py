@@ -321,6 +321,31 @@ def _advance(x, w0, w1, u, Phi, P0, P1, Pu, Pf, S, Gf, F0, v_eps, n_sub):
 
 
 @njit(cache=True)
+def _run_block_linear(x0, W, U, Phi, P0, P1, Pu):
+    """The block loop without friction (one exact step per sample, no allocations)."""
+    N = W.shape[0]
+    nx = x0.shape[0]
+    nw = W.shape[1]
+    nu = U.shape[1]
+    X = np.empty((N, nx))
+    X[0] = x0
+    dw = np.empty(nw)
+    for k in range(N - 1):
+        for j in range(nw):
+            dw[j] = W[k + 1, j] - W[k, j]
+        for i in range(nx):
+            acc = 0.0
+            for j in range(nx):
+                acc += Phi[i, j] * X[k, j]
+            for j in range(nw):
+                acc += P0[i, j] * W[k, j] + P1[i, j] * dw[j]
+            for j in range(nu):
+                acc += Pu[i, j] * U[k, j]
+            X[k + 1, i] = acc
+    return X
+
+
+@njit(cache=True)
 def _run_block(x0, W, U, Phi, P0, P1, Pu, Pf, S, Gf, F0, v_eps, n_sub):
     N = W.shape[0]
     X = np.empty((N, x0.shape[0]))
@@ -363,9 +388,13 @@ def advance(d: Discrete, x, w0, w1, u):
 
 def run_block(d: Discrete, x0, W, U):
     """States at every sample for inputs W (N, nw) and held inputs U (N, nu)."""
-    X = _run_block(np.ascontiguousarray(x0, dtype=float), np.ascontiguousarray(W, dtype=float),
-                   np.ascontiguousarray(U, dtype=float), d.Phi, d.P0, d.P1, d.Pu, d.Pf, d.S, d.Gf,
-                   d.F0, d.v_eps, d.n_sub)
+    x0 = np.ascontiguousarray(x0, dtype=float)
+    W = np.ascontiguousarray(W, dtype=float)
+    U = np.ascontiguousarray(U, dtype=float)
+    if len(d.F0) == 0 and d.n_sub == 1:
+        X = _run_block_linear(x0, W, U, d.Phi, d.P0, d.P1, d.Pu)
+    else:
+        X = _run_block(x0, W, U, d.Phi, d.P0, d.P1, d.Pu, d.Pf, d.S, d.Gf, d.F0, d.v_eps, d.n_sub)
     if not np.all(np.isfinite(X)):
         raise ModelError('train state became non-finite')
     return X
