@@ -357,7 +357,7 @@ class TrainPlant(PlantModel):
     def step(self, t, x, u, dt):
         d = self._disc_for(dt)
         u = np.asarray(u, dtype=float).reshape(self.nu)
-        if not np.all(np.isfinite(u)):
+        if not math.isfinite(float(u.sum())):
             raise ModelError('non-finite actuator command')
         tc, wc = self._wcache
         w0 = wc if tc == t else self._excite(t)

@@ -39,6 +39,7 @@ resolved.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -187,6 +188,7 @@ class Discrete:
     F0: np.ndarray
     v_eps: float
     info: dict = field(default_factory=dict)
+    M_lin: np.ndarray | None = None   # [Phi | P0 | P1 | Pu] for friction-free models
 
 
 class StateSpace:
@@ -248,6 +250,8 @@ class StateSpace:
                      Pf=Pf, S=np.ascontiguousarray(self.Gf @ Pf), Gf=np.ascontiguousarray(self.Gf),
                      F0=np.ascontiguousarray(self.F0), v_eps=self.v_eps,
                      info={'h': h, 'spectral_radius': float(np.max(np.abs(np.linalg.eigvals(Phi))))})
+        if len(self.F0) == 0 and n_sub == 1:
+            d.M_lin = np.ascontiguousarray(np.hstack([d.Phi, d.P0, d.P1, d.Pu]))
         self._cache[key] = d
         return d
 
@@ -380,8 +384,17 @@ def excite_one(data, ds, lead_in, speed, t, delays):
 
 
 def advance(d: Discrete, x, w0, w1, u):
-    xn = _advance(x, w0, w1, u, d.Phi, d.P0, d.P1, d.Pu, d.Pf, d.S, d.Gf, d.F0, d.v_eps, d.n_sub)
-    if not np.all(np.isfinite(xn)):
+    """One control period from state x (the step path).
+
+    Friction-free models: one BLAS mat-vec with [Phi | P0 | P1 | Pu] (numba's per-call
+    dispatch of 14 arrays costs more than the arithmetic here); otherwise the compiled
+    sub-stepping kernel.
+    """
+    if d.M_lin is not None:
+        xn = d.M_lin @ np.concatenate((x, w0, w1 - w0, u))
+    else:
+        xn = _advance(x, w0, w1, u, d.Phi, d.P0, d.P1, d.Pu, d.Pf, d.S, d.Gf, d.F0, d.v_eps, d.n_sub)
+    if not math.isfinite(float(xn.sum())):
         raise ModelError('train state became non-finite')
     return xn
 
