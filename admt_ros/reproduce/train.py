@@ -45,6 +45,8 @@ def add_arguments(p):
     p.add_argument('--band', type=float, nargs=2, default=[1.524, 304.8], metavar=('MIN', 'MAX'),
                    help='irregularity wavelength band [m] (default the FRA 1.524-304.8 m)')
     p.add_argument('--method', default='spectral', choices=['spectral', 'psd'], help='Sperling form (Eq. 1 or Eq. 2)')
+    p.add_argument('--window', type=float, default=0.0, metavar='S',
+                   help='Sperling per S-second window, averaged (default 0: the whole record)')
     p.add_argument('--quick', action='store_true', help='coarse grid (3 speeds per train) and 15 s records')
     p.add_argument('--workers', type=int, default=0, help='processes (default: all cores)')
     p.add_argument('--no-progress', action='store_true')
@@ -61,7 +63,7 @@ def cell_settings(train, track_class, speed, duration, dt=0.002, seed=0, band=(1
 
 
 def run_cell(train, track_class, speed, duration=40.0, dt=0.002, seed=0, method='spectral',
-             band=(1.524, 304.8)):
+             band=(1.524, 304.8), window_s=0.0):
     """Simulate one cell (batch fast path) and compute its Sperling indices."""
     from ..analysis.sperling import sperling
     from ..models.train import TrainPlant
@@ -77,9 +79,12 @@ def run_cell(train, track_class, speed, duration=40.0, dt=0.002, seed=0, method=
     for axis, ax in (('vertical', 2), ('lateral', 1)):
         vals = []
         for i, pos in enumerate(POSITIONS):
-            r = sperling(acc[:, i, ax], fs, axis=axis, method=method)
-            vals.append((r.ride_quality, r.ride_comfort))
-            per.setdefault(pos, {})[axis] = {'ride_quality': r.ride_quality, 'ride_comfort': r.ride_comfort,
+            r = sperling(acc[:, i, ax], fs, axis=axis, method=method, window_s=window_s or None)
+            if window_s:            # mean of the windowed values instead of the whole record
+                vals.append((float(np.mean(r.window_quality)), float(np.mean(r.window_comfort))))
+            else:
+                vals.append((r.ride_quality, r.ride_comfort))
+            per.setdefault(pos, {})[axis] = {'ride_quality': vals[-1][0], 'ride_comfort': vals[-1][1],
                                              'rms_m_s2': float(np.std(acc[:, i, ax]))}
         q = max(v[0] for v in vals)
         c = max(v[1] for v in vals)
@@ -109,7 +114,9 @@ def _grid(args):
 
 
 def run_grid(cells, duration, dt=0.002, seed=0, method='spectral', workers=0, progress=True,
-             band=(1.524, 304.8)):
+             band=(1.524, 304.8), window_s=0.0):
+    """Run the cells (train, class, speed) on ``workers`` processes (forkserver start method:
+    a script calling this must guard its entry point with ``if __name__ == '__main__'``)."""
     workers = workers or os.cpu_count() or 1
     results = []
     bar = None
@@ -118,14 +125,14 @@ def run_grid(cells, duration, dt=0.002, seed=0, method='spectral', workers=0, pr
         bar = tqdm(total=len(cells), desc='train Sperling grid', unit='cell')
     if workers <= 1:
         for tr, c, v in cells:
-            results.append(run_cell(tr, c, v, duration, dt, seed, method, band))
+            results.append(run_cell(tr, c, v, duration, dt, seed, method, band, window_s))
             if bar:
                 bar.update()
     else:
         # forkserver: safe even when the caller has threads (rclpy executors in a test session)
         import multiprocessing as mp
         with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context('forkserver')) as ex:
-            futs = [ex.submit(run_cell, tr, c, v, duration, dt, seed, method, band) for tr, c, v in cells]
+            futs = [ex.submit(run_cell, tr, c, v, duration, dt, seed, method, band, window_s) for tr, c, v in cells]
             for f in as_completed(futs):
                 results.append(f.result())
                 if bar:
@@ -323,7 +330,10 @@ def run(args) -> int:
     band = tuple(args.band)
     from ..models.track import check_band
     check_band(band)
-    results = run_grid(cells, duration, args.dt, args.seed, args.method, args.workers, not args.no_progress, band)
+    if args.window < 0 or (args.window and args.window > duration):
+        raise ParameterError('window', f'must be 0 (whole record) or a window length <= the {duration:g} s record (got {args.window:g})')
+    results = run_grid(cells, duration, args.dt, args.seed, args.method, args.workers, not args.no_progress, band,
+                       args.window)
     wall = time.perf_counter() - t0
     comp = comparison(results)
     tr = trends(results)
@@ -345,6 +355,7 @@ def run(args) -> int:
     if args.json:
         doc = {'description': 'Sperling indices of the passenger coach and freight wagon vs speed and FRA class',
                'settings': {'duration_s': duration, 'dt_s': args.dt, 'seed': args.seed, 'method': args.method,
+                            'window_s': args.window or None,
                             'wavelength_band_m': list(band),
                             'band_hz': [0.5, 30.0], 'positions': list(POSITIONS),
                             'headline': 'worst of the three floor positions'},
