@@ -81,6 +81,20 @@ class MamdaniEngine:
         W[:-1, 1] += 0.5 * hh * y[:-1] + hh * hh / 6.0
         W[1:, 1] += 0.5 * hh * y[:-1] + hh * hh / 3.0
         self.W = W
+        # each sampled output set rises to its peak and falls after it: crossings of a cut
+        # are found by two searchsorted calls on the sets' sorted halves (offset 2k apart)
+        N = len(y)
+        self.peak = np.argmax(self.mu_out, axis=1)
+        rise = [self.mu_out[k, :self.peak[k] + 1] + 2.0 * k for k in range(9)]
+        fall = [self.mu_out[k, self.peak[k]:][::-1] + 2.0 * k for k in range(9)]
+        self._rise = np.concatenate(rise)
+        self._fall = np.concatenate(fall)
+        self._rise0 = np.concatenate([[0], np.cumsum([len(r) for r in rise])[:-1]])
+        self._fall0 = np.concatenate([[0], np.cumsum([len(f) for f in fall])[:-1]])
+        self._nfall = N - self.peak           # points of each falling half (incl. the peak)
+        for k in range(9):
+            if np.any(np.diff(rise[k]) < 0) or np.any(np.diff(fall[k]) < 0):
+                raise ParameterError('sigma_out', 'output sets must be unimodal on the universe')
 
     def cuts(self, x1, x2):
         """Activation of each output set (n, 9) for normalised inputs x1, x2 (n,)."""
@@ -106,8 +120,14 @@ class MamdaniEngine:
         A, Mo = AM[:, 0].copy(), AM[:, 1].copy()
         # crossings of each clipped set: segments where (mu >= cut) changes (skfuzzy's
         # _interp_universe_fast); the universe is refined there
-        ge = mu[None] >= cut[:, :, None]                                         # (n, 9, N)
-        jj, kk, ii = np.nonzero(ge[:, :, 1:] != ge[:, :, :-1])
+        off = cut + 2.0 * np.arange(9)                                           # (n, 9)
+        ir = np.searchsorted(self._rise, off, 'left') - self._rise0              # first index >= cut
+        jf = np.searchsorted(self._fall, off, 'left') - self._fall0              # points < cut on the right
+        ok_r = (ir >= 1) & (ir <= self.peak)
+        ok_f = (jf >= 1) & (jf < self._nfall)
+        seg = np.stack([ir - 1, N - 1 - jf], axis=2)                             # (n, 9, 2) segment index
+        jj, kk, side = np.nonzero(np.stack([ok_r, ok_f], axis=2))
+        ii = seg[jj, kk, side]
         if len(jj):
             frac = (cut[jj, kk] - mu[kk, ii]) / self.dmu[kk, ii]
             order = np.argsort((jj * N + ii) + frac, kind='stable')
