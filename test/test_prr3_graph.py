@@ -53,3 +53,22 @@ def test_bad_input_exits_with_one_line(ros_domain, node, args, needle):
     lines = [ln for ln in (p.stdout + p.stderr).splitlines() if ln.strip()]
     assert len(lines) == 1, lines
     assert needle in lines[0]
+
+
+def test_recorded_prr3_bag_analysis_equals_batch_errors(tmp_path):
+    import json
+
+    from admt_ros.cli import main
+    s = scn.load('prr3_rehab_fuzzy').with_overrides(duration=0.1)
+    bag = tmp_path / 'bag'
+    res = run_scenario(s, mode='inprocess', record_dir=bag)
+    assert res.plant_error is None
+    out = tmp_path / 'an.json'
+    assert main(['analyze', str(bag), '--json', str(out), '--quiet']) == 0
+    rows = {r['signal']: r for r in json.loads(out.read_text())['tracking'] if r['topic'] == '/prr3/joint_states'}
+    b = scn.run_batch(s)
+    e = b.q - b.q_ref
+    for j, name in enumerate(b.joint_names):
+        assert rows[name]['n_samples'] == len(b.t)
+        assert abs(rows[name]['max_abs'] - np.max(np.abs(e[:, j]))) < 1e-9
+        assert abs(rows[name]['mse'] - np.mean(e[:, j] ** 2)) < 1e-12
