@@ -8,7 +8,7 @@ prr3_plant:
     platform_mass: 1.0          # M [kg]
     link_mass: 0.1              # m [kg]
     g: 9.8                      # [m/s^2], along -y of the paper frame
-    link_inertia_factor: 0.0833333333333333   # 1/12 about the link CoM (Eq. 9 prints 1/3, see docs)
+    link_inertia_factor: 0.08333333333333333  # 1/12 about the link CoM (Eq. 9 prints 1/3, see docs)
     platform_inertia_factor: 0.5               # disk, Eq. 9
     load_force: 20.0            # patient load on the platform, along -y (Section 5) [N]
     disturbance: none           # none | pulse | impulse (sudden patient movement)
