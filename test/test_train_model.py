@@ -91,6 +91,9 @@ def test_actuator_feedthrough_and_static_lift(coach):
     # centre: F/M (plus the small response after one step); front end adds the pitch term
     assert a[1, 2] == pytest.approx(F / M, rel=0.05)
     assert a[0, 2] == pytest.approx(F / M + F * a_z ** 2 / Iy, rel=0.05)
+    e = dict(zip(plant.joint_names, plant.joint_efforts(0.0, x, u)))
+    assert e['carbody_z'] == pytest.approx(F) and e['bogie1_z'] == pytest.approx(-F)
+    assert e['carbody_pitch'] == pytest.approx(-F * a_z)      # joint_states effort: generalized forces
     fast = plant.simulate_fast(20.0, u=u)
     iz = plant.joint_names.index('carbody_z')
     ip = plant.joint_names.index('carbody_pitch')

@@ -12,7 +12,7 @@ for the model, the reading of the garbled Tables 3-4 and the source of every def
 * freight: car body (y, z, roll, pitch, yaw), two bolsters (y, z, roll), four side
   frames (y, z, pitch), four wheelsets (y, z, roll): three-piece 18-100 bogies with
   spring sets and smoothed-Coulomb friction wedges between bolster and side frames,
-  stiff axle-box contacts (Table 4), centre plate/side bearings; 33 DOF.
+  stiff axle-box contacts (Table 4), centre plate/side bearings; 35 DOF.
 
 Excitation: the FRA irregularity (vertical profile, alignment, cross-level) sampled at
 each wheelset, wheelset i at track position s_i(t) = v t - (x_front - x_i), i.e. with
@@ -304,6 +304,7 @@ class TrainPlant(PlantModel):
         acc_x = np.hstack([-ss.Minv @ ss.K, -ss.Minv @ ss.C])  # q'' from the state
         self.C_acc = J @ acc_x
         self.D_acc = J @ ss.Bu[n:] if self.nu else np.zeros((9, 0))   # Bu is already M^-1 Bu
+        self._Bu_gen = ss.M @ ss.Bu[n:]                               # generalized actuator forces
         for name, B in (('track', ss.B0[n:]), ('track rate', ss.B1[n:]), ('friction', ss.Bf[n:])):
             if B.size and np.max(np.abs(J @ B)) > 0:
                 raise RuntimeError(f'car body acceleration has a direct {name} feed-through')
@@ -366,6 +367,10 @@ class TrainPlant(PlantModel):
         self._wcache = (t1, w1)
         xs = advance(d, np.ascontiguousarray(x[:2 * self.n]), w0, w1, u)
         return np.concatenate([xs, u])
+
+    def joint_efforts(self, t, x, u):
+        """Generalized actuator force on every coordinate (N or N m), joint_names order."""
+        return self._Bu_gen @ np.asarray(u, dtype=float).reshape(self.nu)
 
     def measure(self, x):
         return x[:self.n].copy(), x[self.n:2 * self.n].copy()
