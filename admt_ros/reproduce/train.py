@@ -287,7 +287,7 @@ def plots(cells, outdir, args):
                 line, = ax.plot(*zip(*pts), 'o-', ms=3, label=f'class {c} (ours)')
                 if key == 'vertical_ride_comfort' and c in PAPER[tr]:
                     pv = sorted(PAPER[tr][c].items())
-                    ax.plot(*zip(*pv), 's--', color=line.get_color(), mfc='none', label=f'class {c} (paper)')
+                    ax.plot(*zip(*pv), 's', ms=8, color=line.get_color(), mfc='none', label=f'class {c} (paper, reported points)')
             ax.set_title(key.replace('_', ' '))
             ax.grid(alpha=0.3)
             ax.set_ylabel('Wz')
