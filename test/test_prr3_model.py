@@ -255,3 +255,26 @@ def test_prr3_and_fuzzy_core_never_import_rclpy():
     code = ('import sys, admt_ros.models.prr3, admt_ros.control.fuzzy, admt_ros.reproduce.prr3; '
             'sys.exit(1 if "rclpy" in sys.modules else 0)')
     assert subprocess.run([sys.executable, '-c', code]).returncode == 0
+
+
+def test_fuzzy_rejects_a_sudden_movement_pulse():
+    """Section 5/6: the fuzzy law repels the patient's sudden movement and returns to the path."""
+    from admt_ros.control.fuzzy import MamdaniFuzzy
+    kw = dict(disturbance='pulse', disturbance_force=[0.0, -40.0, 0.0], disturbance_moment=2.0,
+              disturbance_time=0.5, disturbance_duration=0.1)
+    runs = {}
+    for name, extra in (('calm', {}), ('pulse', kw)):
+        r = Prr3Robot(**extra)
+        c = MamdaniFuzzy(3, e_gain=[100.0], de_gain=[1.0], u_gain=[400.0])
+        runs[name] = simulate(r, c, RehabReference(r), duration=1.2)
+        assert runs[name].error is None
+    calm, hit = runs['calm'], runs['pulse']
+    e_calm = np.abs(calm.q - calm.q_ref).max(axis=1)
+    e_hit = np.abs(hit.q - hit.q_ref).max(axis=1)
+    during = (hit.t >= 0.5) & (hit.t <= 0.6)
+    late = hit.t >= 1.0
+    assert np.max(e_hit[during] - e_calm[during]) > 1e-4          # the pulse is felt
+    assert np.max(e_hit) < 0.03 * 0.8                              # still < 3 % of the stroke
+    assert np.max(np.abs(e_hit[late] - e_calm[late])) < 5e-5       # and it is gone 0.4 s later
+    # the force answers the pulse: larger than in the calm run while it acts
+    assert np.max(np.abs(hit.u[during])) > np.max(np.abs(calm.u[during])) + 5.0
