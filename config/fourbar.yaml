@@ -2,7 +2,7 @@
 # Tables 1-3 of the paper as the defaults (see docs/fourbar.md for the physically odd values:
 # link 2 at 0.01 m and 1.405 kg, Poisson 0.5, Theta = 441 pi/180 read as printed).
 # lengths = [l1 ground, l2 crank, l3 coupler, l4 rocker]; masses = [m2, m3, m4].
-fourbar_plant:
+/**/fourbar_plant:
   ros__parameters:
     configuration: clearance   # joint configuration
     lengths: [0.08, 0.01, 0.075, 0.055]   # m, [l1 ground, l2 crank, l3 coupler, l4 rocker] (Table 1)

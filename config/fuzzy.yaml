@@ -1,6 +1,6 @@
 # Mamdani fuzzy controller (prr3 paper, Section 4, Table 2) tuned for the 3PRR with the
 # 20 N load. The paper prints no widths or gains; these are ours (docs/fuzzy.md).
-fuzzy_controller:
+/**/fuzzy_controller:
   ros__parameters:
     plant: prr3
     reference: rehab

@@ -1,6 +1,6 @@
 # 3PRR parallel rehabilitation robot (prr3 paper, Table 3 and Section 5).
 # Geometry and the choices behind it: docs/prr3.md.
-prr3_plant:
+/**/prr3_plant:
   ros__parameters:
     a: 0.8                      # jacks' course (rail length / stroke) [m]
     b: 0.2                      # platform radius [m]

@@ -3,7 +3,6 @@ import argparse
 import json
 import math
 
-import numpy as np
 import pytest
 
 from admt_ros.analysis import cli as acli

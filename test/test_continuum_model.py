@@ -5,8 +5,7 @@ import numpy as np
 import pytest
 
 from admt_ros.core.params import ParameterError
-from admt_ros.models.continuum import (ContinuumArm, CircleReference, mass_bias, rk4_advance,
-                                       TABLE1)
+from admt_ros.models.continuum import ContinuumArm, CircleReference, mass_bias
 
 RNG = np.random.default_rng(7)
 

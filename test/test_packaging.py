@@ -50,3 +50,35 @@ def test_colcon_build_installs_every_node_where_ros2_run_finds_it(tmp_path):
     assert (inst / 'share' / 'ament_index' / 'resource_index' / 'packages' / 'admt_ros').is_file()
     assert (inst / 'share' / 'admt_ros' / 'package.xml').is_file()
     assert (inst / 'share' / 'admt_ros' / 'config' / 'scenarios' / 'continuum_circle_smbsc.yaml').is_file()
+
+
+def test_every_params_file_reaches_its_node_in_any_namespace():
+    """A key 'continuum_plant:' would not match /continuum/continuum_plant under --params-file."""
+    import yaml
+    for path in sorted((ROOT / 'config').glob('*.yaml')):
+        data = yaml.safe_load(path.read_text())
+        for key, section in data.items():
+            assert key == '/**' or key.startswith('/**/'), f'{path.name}: key {key!r}'
+            assert 'ros__parameters' in section, path.name
+
+
+def test_params_file_applies_to_a_namespaced_node(ros_domain, tmp_path):
+    import rclpy
+    from rclpy.context import Context
+
+    from admt_ros.ros.plant_node import PlantNode
+    text = (ROOT / 'config' / 'continuum.yaml').read_text().replace('rod_length: 0.2', 'rod_length: 0.33')
+    assert 'rod_length: 0.33' in text
+    (tmp_path / 'c.yaml').write_text(text)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain,
+               args=['x', '--ros-args', '--params-file', str(tmp_path / 'c.yaml'),
+                     '-p', 'mass:=[0.3, 0.15, 0.15, 0.1]'])
+    try:
+        node = PlantNode('continuum', context=ctx)   # namespace /continuum
+        assert node.get_fully_qualified_name() == '/continuum/continuum_plant'
+        assert node.model.params['rod_length'] == 0.33              # from the file
+        assert node.model.params['mass'][0] == 0.3                  # -p overrides the file
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -223,7 +223,7 @@ def jacobian(q, qd, prm, with_quad):
     for n in range(7):
         A[n, :] = Jp[rows[n], :]
         quad[n] = qp[rows[n]]
-    psi, th, ph = q[3], q[4], q[5]
+    th, ph = q[4], q[5]
     ct, st = math.cos(th), math.sin(th)
     cf, sf = math.cos(ph), math.sin(ph)
     # f8 = b R_yx = b sin(phi) cos(theta);  f9 = b R_zx = -b sin(theta)

@@ -15,7 +15,6 @@ control forces. Also reported: the reachability of the paper's Eq. 21 slider pat
 from __future__ import annotations
 
 import json
-import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import numpy as np
 from ..core import scenario as scn
 from ..core.params import ParameterError
 from ..core.sim import simulate
+from ..core.progress import progress_bar
 
 CONTROLLERS = ('fuzzy', 'smbsc', 'fl')
 DISTURBANCE = {'disturbance': 'pulse', 'disturbance_force': [0.0, -40.0, 0.0], 'disturbance_moment': 2.0,
@@ -139,7 +139,7 @@ def eq21_reachability():
 
 def reproduce(duration=None, dt=None, progress=True, workers=2):
     items = [(c, k, duration, dt) for c, k in RUNS]
-    bar = _bar(len(items), progress)
+    bar = progress_bar(len(items), 'prr3 runs', progress)
     outs = []
     if workers > 1:
         with ProcessPoolExecutor(max_workers=workers) as ex:
@@ -154,17 +154,6 @@ def reproduce(duration=None, dt=None, progress=True, workers=2):
     runs = [run_metrics(c, k, n, r, pp, mo) for c, k, n, r, pp, mo in outs]
     results = {(c, k): r for c, k, n, r, pp, mo in outs}
     return runs, results
-
-
-def _bar(total, enabled):
-    try:
-        from tqdm import tqdm
-        return tqdm(total=total, disable=not enabled, desc='prr3 runs', file=sys.stderr)
-    except ImportError:  # pragma: no cover
-        class _B:
-            def update(self, n): pass
-            def close(self): pass
-        return _B()
 
 
 def table(runs) -> str:

@@ -259,10 +259,10 @@ def write_plant_config(path, sol: fr.Solution, ground_length: float = 0.08):
         f'{math.degrees(p0):.6f} deg, output angles phi_i + {math.degrees(f0):.6f} deg; scaled to l1 = {ground_length:g} m.',
         f'# {sol.grashof}; defect-free: {sol.defect_free} ({sol.defect.reason}).',
         '# The crank sweeps the precision input range: theta2 = Theta cos(w t) + theta02 (Eq. 19 of the dynamics paper).',
-        f'# lengths = [l1 ground, l2 crank, l3 coupler, l4 rocker] (admt_ros/models/fourbar.py); other parameters keep '
+        '# lengths = [l1 ground, l2 crank, l3 coupler, l4 rocker] (admt_ros/models/fourbar.py); other parameters keep '
         'their defaults.',
     ]
-    body = yaml.safe_dump({PLANT_NODE: {'ros__parameters': params}}, sort_keys=False, default_flow_style=None)
+    body = yaml.safe_dump({f'/**/{PLANT_NODE}': {'ros__parameters': params}}, sort_keys=False, default_flow_style=None)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text('\n'.join(header) + '\n' + body)
     return params

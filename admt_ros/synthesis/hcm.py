@@ -232,7 +232,6 @@ def _track(H, x, rows, t0: float, dt: float, path_tol: float, corrector_tol: flo
     xp = x - dt * both[..., 1] if nsteps else x
     for j in range(1, nsteps + 1):
         t1 = min(t0 + j * dt, 1.0)
-        tstep = t1 - (t0 + (j - 1) * dt)
         Hv, Hx, Ht = H(xp, t1, rows)
         res = _inf_norm(Hv)
         idx = np.nonzero(~(res <= tight))[0]
