@@ -397,7 +397,7 @@ def test_player_clock_offset_loop(recorded, ros_domain):
         lis.create_subscription(JointState, '/continuum/joint_states', js.append, QOS)
         lis.create_subscription(Clock, '/clock', clk.append, QOS)
         player = BagPlayer(d, context=ctx, topics=['/continuum/joint_states', '/clock'], clock=True,
-                           start_offset=offset, loop=True, rate=50.0, wait_for_subscribers=1)
+                           start_offset=offset, loop=True, rate=5.0, wait_for_subscribers=1)
         ex = EventsExecutor(context=ctx)
         ex.add_node(lis)
         ex.add_node(player)

@@ -175,8 +175,9 @@ class BagPlayer(Node):
         n = self.cfg['wait_for_subscribers']
         if not n:
             return
+        pubs = list(self.pubs.values()) + ([self.clock_pub] if self.clock_pub is not None else [])
         while time.monotonic() < end and not self._stop.is_set():
-            if all(p.get_subscription_count() >= n for p in self.pubs.values()):
+            if all(p.get_subscription_count() >= n for p in pubs):
                 return
             time.sleep(0.01)
         self.get_logger().warning(f'not every topic has {n} subscribers after '
