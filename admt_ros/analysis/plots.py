@@ -11,11 +11,15 @@ from .report import Options, acceleration_channels, uniform
 from .tracking import align, tracking_pairs
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (PNG files, no display needed)."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     return plt
+
+
+
 
 
 def _slug(topic):
@@ -24,7 +28,7 @@ def _slug(topic):
 
 def make_plots(store, rep: dict, outdir, opt: Options | None = None) -> list[str]:
     opt = opt or Options()
-    plt = _plt()
+    plt = pyplot()
     out = Path(outdir)
     out.mkdir(parents=True, exist_ok=True)
     files = []

@@ -100,9 +100,8 @@ def table(runs) -> str:
 
 
 def plots(results, outdir):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from ..analysis.plots import pyplot
+    plt = pyplot()
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     written = []

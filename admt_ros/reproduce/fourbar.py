@@ -240,9 +240,8 @@ def _jsonable(o):
 
 # ----------------------------------------------------------------------------- plots
 def make_plots(out: Path, runs, fig17, bif, workers=None, progress=True) -> list:
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from ..analysis.plots import pyplot
+    plt = pyplot()
 
     from ..analysis import nonlinear as nl
     from ..models.fourbar import FourBarPlant

@@ -231,9 +231,8 @@ def markdown(cells, comp) -> str:
 
 
 def plots(cells, outdir, args):
-    import matplotlib
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
+    from ..analysis.plots import pyplot
+    plt = pyplot()
 
     from ..models import track as trk
     from ..models.train import TrainPlant
