@@ -11,12 +11,14 @@ class ConstantReference(Reference):
     """Hold q = ``position`` (velocity and acceleration zero): point-to-point set-point."""
 
     kind = 'constant'
-    PARAMS = (Param('position', [0.0], 'set-point per joint', 'm or rad', 'float_array'),)
+    PARAMS = (Param('position', [0.0], 'set-point per joint (one value: every joint)', 'm or rad', 'float_array'),)
 
     def __init__(self, plant=None, **params):
         super().__init__(**params)
         self.joint_names = tuple(plant.joint_names) if plant is not None else ()
         self._q = np.asarray(self.params['position'], float)
+        if self.joint_names and self._q.size == 1:
+            self._q = np.full(len(self.joint_names), self._q[0])
         if self.joint_names and len(self._q) != len(self.joint_names):
             raise_len('position', len(self.joint_names), len(self._q))
         self._z = np.zeros_like(self._q)

@@ -38,7 +38,7 @@ from .params import ParameterError, load_params_yaml, merge_params
 
 TIME_MODES = ('lockstep', 'realtime')
 # controller-node parameters that are not the law's own
-CONTROLLER_NODE_KEYS = ('plant', 'reference', 'model_mass_scale')
+CONTROLLER_NODE_KEYS = ('plant', 'reference', 'model_mass_scale', 'joints', 'wait_for_subscribers')
 
 
 def config_dir() -> Path:
@@ -227,19 +227,21 @@ def split_controller_params(params: dict) -> tuple[dict, dict, float]:
 def build_controller(s: Scenario, plant_params: dict | None = None):
     if s.controller is None:
         return None
+    from .joint_map import select
     plant_cls = registry.plant_class(s.plant.kind)
     ccls = registry.controller_class(s.controller.kind)
-    law, model_over, scale = split_controller_params(s.controller.resolved_params(s.controller_node))
+    raw = s.controller.resolved_params(s.controller_node)
+    law, model_over, scale = split_controller_params(raw)
     model_over.update(s.controller.model)
+    pp = plant_params if plant_params is not None else s.plant.resolved_params(s.plant_node)
+    plant_tmp = plant_cls(**{k: v for k, v in pp.items() if k not in PLANT_NODE_KEYS})
     model = None
     if ccls.needs_model:
-        mp = controller_model_params(plant_params if plant_params is not None else s.plant.resolved_params(s.plant_node),
-                                     model_over, scale, plant_cls)
-        model = plant_cls(**mp).joint_dynamics()
+        mp = controller_model_params(pp, model_over, scale, plant_cls)
+        model = plant_cls(**{k: v for k, v in mp.items() if k not in PLANT_NODE_KEYS}).joint_dynamics()
         if model is None:
             raise ParameterError('controller', f'{s.controller.kind} needs a model; plant {s.plant.kind!r} provides none')
-    plant_tmp = plant_cls(**(plant_params if plant_params is not None else s.plant.resolved_params(s.plant_node)))
-    return ccls(len(plant_tmp.input_names), model, **law)
+    return select(ccls(len(plant_tmp.input_names), model, **law), plant_tmp, raw.get('joints') or [])
 
 
 def build_reference(s: Scenario, plant):

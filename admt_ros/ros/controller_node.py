@@ -13,6 +13,7 @@ from sensor_msgs.msg import JointState
 from trajectory_msgs.msg import JointTrajectory
 
 from ..core import registry
+from ..core.joint_map import select
 from ..core.params import Param, ParameterError, validate
 from ..core.scenario import controller_model_params
 from . import msgs
@@ -30,6 +31,8 @@ class ControllerNode(Node):
         refs = registry.reference_kinds(plant_kind)
         default_ref = next(iter(plant_cls.REFERENCES), 'constant')
         head2 = (Param('reference', default_ref, 'reference kind', '', 'str', choices=tuple(refs)),
+                 Param('joints', [], 'joints the law acts on, one per input (empty: every joint, in order); '
+                       'lets a model-free law drive a plant whose inputs do not pair with its joints', '', 'str_array'),
                  Param('wait_for_subscribers', 0, 'subscribers (besides the plant) every output topic must have '
                        'before the first state is answered (recorders, collectors)', '', 'int', min=0),
                  Param('model_mass_scale', 1.0, "scale of the controller model's masses/inertias (mismatch test)", '', 'float',
@@ -52,7 +55,8 @@ class ControllerNode(Node):
         model = self.plant.joint_dynamics() if law_cls.needs_model else None
         if law_cls.needs_model and model is None:
             raise ParameterError('plant', f'{law_kind} needs a joint-space model; {plant_kind!r} provides none')
-        self.law = law_cls(len(self.plant.input_names), model, **declare(self, law_cls.PARAMS))
+        law = law_cls(len(self.plant.input_names), model, **declare(self, law_cls.PARAMS))
+        self.law = select(law, self.plant, cfg['joints'])
         self.law.reset()
         self.joint_names = tuple(self.plant.joint_names)
         self.finished = False
