@@ -22,6 +22,16 @@ def pyplot():
 
 
 
+def save_png(fig, path, files: list, dpi: int = 90) -> str:
+    """Lay out, write and close a figure; append its path (as str) to ``files``."""
+    import matplotlib.pyplot as plt
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    files.append(str(path))
+    return str(path)
+
+
 def _slug(topic):
     return re.sub(r'[^A-Za-z0-9]+', '_', topic).strip('_') or 'root'
 
@@ -56,11 +66,7 @@ def make_plots(store, rep: dict, outdir, opt: Options | None = None) -> list[str
         ax[1].set_xlabel('t [s]')
         ax[0].legend(fontsize=7, ncol=4)
         ax[0].set_title(f'{st} vs {rf}')
-        fig.tight_layout()
-        p = out / f'tracking_{_slug(st)}.png'
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        files.append(str(p))
+        save_png(fig, out / f'tracking_{_slug(st)}.png', files, dpi=90)
     for name, s in sorted(store.series.items()):
         if not name.endswith('/effort_command'):
             continue
@@ -74,11 +80,7 @@ def make_plots(store, rep: dict, outdir, opt: Options | None = None) -> list[str
         ax.set_ylabel('effort')
         ax.set_title(name)
         ax.legend(fontsize=7, ncol=4)
-        fig.tight_layout()
-        p = out / f'effort_{_slug(name)}.png'
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        files.append(str(p))
+        save_png(fig, out / f'effort_{_slug(name)}.png', files, dpi=90)
     for topic, axis, sig, t, acc in acceleration_channels(store, opt.sperling_topics):
         ok = np.isfinite(acc)
         fs, x = uniform(t[ok], acc[ok])
@@ -101,9 +103,5 @@ def make_plots(store, rep: dict, outdir, opt: Options | None = None) -> list[str
         ax[1].set_ylabel('peak amplitude [cm/s²]')
         ax[1].axvspan(0.5, 30, color='0.9', zorder=-1)
         ax2.legend(fontsize=7, loc='upper right')
-        fig.tight_layout()
-        p = out / f'sperling_{_slug(topic)}_{axis}.png'
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        files.append(str(p))
+        save_png(fig, out / f'sperling_{_slug(topic)}_{axis}.png', files, dpi=90)
     return files

@@ -100,7 +100,7 @@ def table(runs) -> str:
 
 
 def plots(results, outdir):
-    from ..analysis.plots import pyplot
+    from ..analysis.plots import pyplot, save_png
     plt = pyplot()
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -122,11 +122,7 @@ def plots(results, outdir):
         for ax in axes[-1]:
             ax.set_xlabel('t [s]')
         fig.suptitle(f'continuum {case}: states vs references')
-        fig.tight_layout()
-        p = outdir / f'continuum_{case}_states.png'
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        written.append(p)
+        save_png(fig, outdir / f'continuum_{case}_states.png', written, dpi=90)
         fig, ax = plt.subplots(figsize=(6, 6))
         ref = res0.ref_task['end_effector_reference']
         ax.plot(ref[:, 0], ref[:, 2], 'k--', lw=1, label='reference')
@@ -141,11 +137,7 @@ def plots(results, outdir):
         ax.grid(alpha=.3)
         ax.legend(fontsize=8)
         ax.set_title(f'continuum {case}: end-effector path')
-        fig.tight_layout()
-        p = outdir / f'continuum_{case}_ee_path.png'
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        written.append(p)
+        save_png(fig, outdir / f'continuum_{case}_ee_path.png', written, dpi=90)
         fig, axes = plt.subplots(len(pair), 1, figsize=(9, 3.2 * len(pair)), sharex=True, squeeze=False)
         for ax, (k, (res, _)) in zip(axes[:, 0], pair):
             ax.plot(res.t, res.u, lw=.8)
@@ -155,11 +147,7 @@ def plots(results, outdir):
             ax.set_ylim(-lim, lim)
         axes[-1, 0].set_xlabel('t [s]')
         axes[0, 0].legend(res0.input_names, fontsize=7, ncol=4)
-        fig.tight_layout()
-        p = outdir / f'continuum_{case}_inputs.png'
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        written.append(p)
+        save_png(fig, outdir / f'continuum_{case}_inputs.png', written, dpi=90)
     return written
 
 

@@ -240,7 +240,7 @@ def _jsonable(o):
 
 # ----------------------------------------------------------------------------- plots
 def make_plots(out: Path, runs, fig17, bif, workers=None, progress=True) -> list:
-    from ..analysis.plots import pyplot
+    from ..analysis.plots import pyplot, save_png
     plt = pyplot()
 
     from ..analysis import nonlinear as nl
@@ -250,11 +250,7 @@ def make_plots(out: Path, runs, fig17, bif, workers=None, progress=True) -> list
     files = []
 
     def save(fig, name):
-        p = out / name
-        fig.tight_layout()
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        files.append(str(p))
+        save_png(fig, out / name, files, dpi=110)
 
     def run(**kw):
         return FourBarPlant(**kw).run(DURATION)

@@ -169,7 +169,7 @@ def table(runs) -> str:
 
 
 def plots(results, outdir):
-    from ..analysis.plots import pyplot
+    from ..analysis.plots import pyplot, save_png
     plt = pyplot()
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
@@ -192,11 +192,7 @@ def plots(results, outdir):
         for ax in axes[-1]:
             ax.set_xlabel('t [s]')
         fig.suptitle(f'3PRR {ctrl.upper()} ({case}): slider positions and velocities (cf. Fig. 5)')
-        fig.tight_layout()
-        p = outdir / f'prr3_fig5_{ctrl}_{tag}.png'
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        written.append(p)
+        save_png(fig, outdir / f'prr3_fig5_{ctrl}_{tag}.png', written, dpi=90)
         fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
         for j in range(3):
             axes[j].plot(res.t, res.u[:, j], lw=1)
@@ -204,11 +200,7 @@ def plots(results, outdir):
             axes[j].grid(alpha=.3)
         axes[-1].set_xlabel('t [s]')
         fig.suptitle(f'3PRR {ctrl.upper()} ({case}): slider forces (cf. Fig. 6)')
-        fig.tight_layout()
-        p = outdir / f'prr3_fig6_{ctrl}_{tag}.png'
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        written.append(p)
+        save_png(fig, outdir / f'prr3_fig6_{ctrl}_{tag}.png', written, dpi=90)
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
     for (ctrl, case), res in results.items():
         if case != 'load':
@@ -221,11 +213,7 @@ def plots(results, outdir):
     axes[0].legend(fontsize=8)
     axes[-1].set_xlabel('t [s]')
     fig.suptitle('3PRR tracking errors with the 20 N load')
-    fig.tight_layout()
-    p = outdir / 'prr3_errors.png'
-    fig.savefig(p, dpi=90)
-    plt.close(fig)
-    written.append(p)
+    save_png(fig, outdir / 'prr3_errors.png', written, dpi=90)
     return written
 
 

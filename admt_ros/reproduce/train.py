@@ -231,7 +231,7 @@ def markdown(cells, comp) -> str:
 
 
 def plots(cells, outdir, args):
-    from ..analysis.plots import pyplot
+    from ..analysis.plots import pyplot, save_png
     plt = pyplot()
 
     from ..models import track as trk
@@ -251,10 +251,7 @@ def plots(cells, outdir, args):
     axs[0].legend(ncol=4, fontsize=8)
     axs[-1].set_xlabel('track position s [m]')
     fig.suptitle('FRA track irregularities (Fig. 3 analogue)')
-    fig.tight_layout()
-    files.append(out / 'train_fig3_irregularity.png')
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    save_png(fig, out / 'train_fig3_irregularity.png', files, dpi=110)
     # Fig. 4: car body and bogie vertical accelerations, passenger class 5 at 50 m/s
     plant = TrainPlant(vehicle='passenger', speed=50.0, track_class=5, track_seed=args.seed)
     r = plant.simulate_fast(12.0)
@@ -269,10 +266,7 @@ def plots(cells, outdir, args):
     ax.set_ylabel('acceleration [m/s$^2$]')
     ax.legend()
     ax.set_title('Passenger, class 5, 50 m/s (Fig. 4 analogue)')
-    fig.tight_layout()
-    files.append(out / 'train_fig4_accelerations.png')
-    fig.savefig(files[-1], dpi=110)
-    plt.close(fig)
+    save_png(fig, out / 'train_fig4_accelerations.png', files, dpi=110)
     # Figs. 5, 6: index vs speed per class, paper points
     for tr, figname in (('passenger', 'train_fig5_passenger.png'), ('freight', 'train_fig6_freight.png')):
         rs = [c for c in cells if c['train'] == tr]
@@ -294,10 +288,7 @@ def plots(cells, outdir, args):
             ax.set_xlabel('speed [m/s]')
         axs[0, 0].legend(fontsize=7)
         fig.suptitle(f'{tr}: Sperling index vs speed and FRA class')
-        fig.tight_layout()
-        files.append(out / figname)
-        fig.savefig(files[-1], dpi=110)
-        plt.close(fig)
+        save_png(fig, out / figname, files, dpi=110)
     # Fig. 7: paper vs ours
     comp = comparison(cells)
     if comp:
@@ -310,10 +301,7 @@ def plots(cells, outdir, args):
         ax.set_ylabel('vertical ride comfort Wz')
         ax.legend()
         ax.set_title('Fig. 7 analogue: reported values vs ours')
-        fig.tight_layout()
-        files.append(out / 'train_fig7_comparison.png')
-        fig.savefig(files[-1], dpi=110)
-        plt.close(fig)
+        save_png(fig, out / 'train_fig7_comparison.png', files, dpi=110)
     return [str(f) for f in files]
 
 
