@@ -369,14 +369,8 @@ def run_profile(x0, n, dt_ns, p, d):
         t = (k * dt_ns) * 1e-9
         ev = evaluate(t, x, p, d)
         out[k, 0] = t
-        out[k, 1] = x[0]
-        out[k, 2] = x[1]
-        out[k, 3] = x[2]
-        out[k, 4] = x[3]
-        out[k, 5] = x[4]
-        out[k, 6] = x[5]
-        out[k, 7] = ev[0]
-        out[k, 8] = ev[1]
+        out[k, 1:7] = x[:6]
+        out[k, 7:9] = ev[:2]
         if x[7] < 0.5:
             out[k, 9] = 0.0
         elif t - x[9] < p[26]:
@@ -384,13 +378,10 @@ def run_profile(x0, n, dt_ns, p, d):
         else:
             out[k, 9] = 2.0
         out[k, 10] = x[8]
-        out[k, 11] = x[11]
-        out[k, 12] = x[12]
-        out[k, 13] = ev[5]
-        out[k, 14] = ev[6]
+        out[k, 11:13] = x[11:13]
+        out[k, 13:15] = ev[5:7]
         out[k, 15] = ev[8]
-        out[k, 16] = ev[3]
-        out[k, 17] = ev[4]
+        out[k, 16:18] = ev[3:5]
         if k == n:
             break
         x = advance(x, t, t + dt, p, d)
