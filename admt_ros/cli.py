@@ -16,6 +16,7 @@ COMMANDS = {
     'replay': ('admt_ros.bag.replay_cli', 'replay a recorded bag onto the ROS graph'),
     'bag': ('admt_ros.bag.bag_cli', 'bag utilities (info, reindex)'),
     'synth': ('admt_ros.synthesis.cli', 'mechanism synthesis (four-bar function generation)'),
+    'draw': ('admt_ros.analysis.draw', "PNG of a plant's MarkerArray drawing at chosen times (no RViz needed)"),
 }
 REPRODUCE = {
     'continuum': 'continuum arm, SMBSC vs FL: case studies 1-3 and Table 2',
