@@ -38,11 +38,17 @@ LOCK_DIR = Path(tempfile.gettempdir()) / 'admt_ros_domains'
 
 
 @contextlib.contextmanager
-def ros_domain():
-    """Hold a free ROS_DOMAIN_ID (lock file) and set the localhost-only environment."""
+def ros_domain(domain_id: int | None = None):
+    """Hold a free ROS_DOMAIN_ID (lock file) and set the localhost-only environment.
+
+    With ``domain_id`` given, that id is used (e.g. so RViz or Foxglove on the same domain
+    can watch an ``admt-ros run``); it is still locked so concurrent harness runs avoid it.
+    """
     LOCK_DIR.mkdir(exist_ok=True)
     ids = list(DOMAIN_RANGE)
     random.shuffle(ids)
+    if domain_id is not None:
+        ids = [int(domain_id)]
     for i in ids:
         f = open(LOCK_DIR / f'{i}.lock', 'w')
         try:
@@ -64,7 +70,8 @@ def ros_domain():
             fcntl.flock(f, fcntl.LOCK_UN)
             f.close()
         return
-    raise RuntimeError(f'no free ROS_DOMAIN_ID in {DOMAIN_RANGE}')
+    raise RuntimeError(f'ROS_DOMAIN_ID {domain_id} is in use by another harness run' if domain_id is not None
+                       else f'no free ROS_DOMAIN_ID in {DOMAIN_RANGE}')
 
 
 @dataclass
@@ -262,6 +269,7 @@ class HarnessResult:
     plant_error: str | None = None
     record_dir: str | None = None
     raw: dict = field(default_factory=dict)   # topic -> list of the CDR payloads received
+    domain_id: int | None = None
 
 
 def _params_list(d: dict):
@@ -271,8 +279,12 @@ def _params_list(d: dict):
 
 
 def run_scenario(scenario, mode: str = 'inprocess', duration=None, dt=None, record_dir=None,
-                 timeout: float | None = None, time_mode: str | None = None) -> HarnessResult:
-    """Run a scenario as a ROS graph and return everything it published."""
+                 timeout: float | None = None, time_mode: str | None = None,
+                 domain_id: int | None = None) -> HarnessResult:
+    """Run a scenario as a ROS graph and return everything it published.
+
+    ``domain_id``: None takes a free id from the pool (tests, CI); an int uses that id.
+    """
     s = scenario if isinstance(scenario, scn.Scenario) else scn.load(scenario)
     s = s.with_overrides(duration=duration, dt=dt, mode=time_mode)
     if mode not in ('inprocess', 'subprocess'):
@@ -281,7 +293,10 @@ def run_scenario(scenario, mode: str = 'inprocess', duration=None, dt=None, reco
     n_steps = int(round(s.duration * 1e9 / dt_to_ns(s.dt or registry.plant_class(s.plant.kind).default_dt)))
     if timeout is None:
         timeout = 60.0 + n_steps * 0.01 + (s.duration / s.real_time_factor if s.mode == 'realtime' else 0.0)
-    with ros_domain() as domain:
+    if record_dir is not None and Path(record_dir).exists() and any(Path(record_dir).iterdir()):
+        from .core.params import ParameterError
+        raise ParameterError('record', f'bag directory {record_dir} exists and is not empty; choose a new one')
+    with ros_domain(domain_id) as domain:
         if mode == 'inprocess':
             return _run_inprocess(spec, domain, record_dir, timeout)
         return _run_subprocess(spec, domain, record_dir, timeout)
@@ -341,7 +356,7 @@ def _run_inprocess(spec: GraphSpec, domain: int, record_dir, timeout) -> Harness
             rclpy.shutdown(context=ctx)
     return HarnessResult(signals_from_messages(spec, coll.messages), coll.messages, spec,
                          wall_time_s=wall, plant_error=err, record_dir=None if record_dir is None else str(record_dir),
-                         raw=coll.raw)
+                         raw=coll.raw, domain_id=domain)
 
 
 def node_command(node: str) -> list:
@@ -431,7 +446,7 @@ def _run_subprocess(spec: GraphSpec, domain: int, record_dir, timeout) -> Harnes
     return HarnessResult(signals_from_messages(spec, coll.messages), coll.messages, spec,
                          returncodes={k: p.returncode for k, p in procs.items()}, logs=texts,
                          wall_time_s=wall, plant_error=err,
-                         record_dir=None if record_dir is None else str(record_dir), raw=coll.raw)
+                         record_dir=None if record_dir is None else str(record_dir), raw=coll.raw, domain_id=domain)
 
 
 def _tail(f, n=800) -> str:

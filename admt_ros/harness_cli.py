@@ -17,14 +17,25 @@ def add_arguments(p):
     p.add_argument('--record', metavar='DIR', help='record every topic of the graph to a rosbag2/MCAP bag in DIR')
     p.add_argument('--compare-batch', action='store_true', help='also run the batch path and report the largest difference')
     p.add_argument('--json', metavar='PATH', help='write a summary as JSON')
+    p.add_argument('--domain-id', type=int, default=None,
+                   help='ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID if set, else a free one); '
+                        'discovery stays on localhost')
 
 
 def run(args) -> int:
     from .core import scenario as scn
     from .harness import run_scenario
+    import os
+    import sys
     s = scn.load(args.scenario)
-    res = run_scenario(s, mode=args.mode, duration=args.duration, dt=args.dt, record_dir=args.record,
-                       time_mode=args.time_mode)
+    dom = args.domain_id if args.domain_id is not None else (
+        int(os.environ['ROS_DOMAIN_ID']) if os.environ.get('ROS_DOMAIN_ID', '').isdigit() else None)
+    try:
+        res = run_scenario(s, mode=args.mode, duration=args.duration, dt=args.dt, record_dir=args.record,
+                           time_mode=args.time_mode, domain_id=dom)
+    except (RuntimeError, TimeoutError) as exc:
+        print(f'admt-ros run: error: {exc}', file=sys.stderr)
+        return 1
     sig = res.signals
     n = len(sig)
     summary = {'scenario': s.name, 'mode': args.mode, 'time_mode': args.time_mode or s.mode, 'samples': n,

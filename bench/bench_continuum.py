@@ -50,7 +50,17 @@ def icg_cost(n=20000):
     for _ in range(n):
         plant.mass_bias(q, qd)
     meth = (time.perf_counter() - t0) / n * 1e6
-    return {'kernel_us': kern, 'model_method_us': meth}
+    # inside the compiled integrator: one RK4 stage = I, C, G + Cholesky solve, no dispatch
+    from admt_ros.models.continuum import rk4_advance
+    x = np.concatenate([q, qd])
+    args = (np.zeros(8), 0.0, 0.0, m, I, k1, s0, k2, c1, c2, 9.81, True)
+    rk4_advance(0.0, x, np.zeros(8), 1e-3, 8, *args)
+    nsub, reps = 8, 2000
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        rk4_advance(0.0, x, np.zeros(8), 1e-3, nsub, *args)
+    stage = (time.perf_counter() - t0) / reps / (4 * nsub) * 1e6
+    return {'kernel_us': kern, 'model_method_us': meth, 'rk4_stage_in_compiled_loop_us': stage}
 
 
 def lockstep_two_processes(duration=2.0, dt=1e-4):

@@ -506,3 +506,16 @@ def test_recorder_that_cannot_keep_up_counts_drops(ros_domain, tmp_path):
     assert n == BagReader(tmp_path / 'slow').topics['/s/joint_states'].message_count
     assert n == rec.counts['/s/joint_states'] and n + d <= 100   # every received message is stored or counted
     assert f'(DROPPED {d})' in format_summary(s)
+
+
+def test_marker_arrays_carry_sim_time_as_publish_time(recorded):
+    """MarkerArray has no header of its own: its publish_time is the first marker's stamp."""
+    d, res = recorded
+    r = BagReader(d)
+    sim = {t for t, _ in res.messages['/continuum/joint_states']}
+    marks = list(r.messages(topics=['/continuum/markers']))
+    assert marks
+    assert all(m.publish_time in sim for m in marks)
+    # so `admt-ros bag info` reports the message time range in simulation time
+    end = max(m.publish_time for t in r.topics for m in r.messages(topics=[t]))
+    assert end == max(sim)

@@ -178,3 +178,20 @@ def test_markers_draw_the_arm_in_the_world_frame():
     ee = res.messages['/continuum/end_effector'][0][1].point
     assert (tip.x, tip.y, tip.z) == pytest.approx((ee.x, ee.y, ee.z), abs=1e-12)
     assert all(np.isfinite([p.x, p.y, p.z]).all() for mk in arrays[0].markers for p in mk.points)
+
+
+def test_run_cli_refuses_a_non_empty_record_dir_in_one_line(tmp_path, capsys):
+    from admt_ros.cli import main
+    (tmp_path / 'bag').mkdir()
+    (tmp_path / 'bag' / 'x').write_text('taken')
+    assert main(['run', 'continuum_circle_fl', '--duration', '0.01', '--record', str(tmp_path / 'bag')]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "parameter 'record': bag directory" in err[0]
+
+
+def test_a_chosen_domain_id_is_used():
+    from admt_ros.harness import DOMAIN_RANGE
+    dom = max(DOMAIN_RANGE) + 50            # outside the pool the other tests draw from
+    res = run_scenario(scn.load('continuum_circle_fl').with_overrides(duration=0.005), mode='inprocess',
+                       domain_id=dom)
+    assert res.domain_id == dom and len(res.signals) == 51

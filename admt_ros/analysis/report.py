@@ -5,7 +5,7 @@ Report (JSON, stable keys; documented in docs/readme/bag.md)::
     {"bag": str, "problems": [str], "skipped_topics": {topic: type},
      "tracking":  [{"topic", "reference_topic", "kind": joint|task, "signal",
                     "n_samples", "alignment": exact|interpolated,
-                    "mse", "rms", "max_abs", "settling_time"}],   # signal '*' = mean over joints
+                    "mse", "rms", "max_abs", "settling_time"}],   # signal '*' = mean over joints; '|e|' = task-space distance
      "effort":    [{"topic", "signal", "n_samples", "rms", "peak", "total_variation"}],
      "sperling":  [{"topic", "axis": vertical|lateral, "signal", "fs", "method", "band",
                     "ride_quality", "ride_comfort", "quality_label", "comfort_label",

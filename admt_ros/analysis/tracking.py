@@ -249,6 +249,17 @@ def tracking_metrics(state: Series, ref: Series, kind: str) -> list[dict]:
                     'max_abs': float(np.nanmax([o['max_abs'] for o in out])),
                     'settling_time': float(np.nanmax([o['settling_time'] for o in out]))
                     if not any(np.isnan(o['settling_time']) for o in out) else float('nan')})
+    pos = [j for j, (_, _, name) in enumerate(cols) if name in ('x', 'y', 'z')]
+    if kind == 'task' and len(pos) >= 2:
+        # task-space position error |p - p_d|: its mean square is the paper's end-effector MSE [m^2]
+        d2 = np.sum(e[:, pos] ** 2, axis=1)
+        ok = np.isfinite(d2)
+        out.append({'topic': state.topic, 'reference_topic': ref.topic, 'kind': kind,
+                    'signal': '|e|', 'n_samples': int(ok.sum()), 'alignment': how,
+                    'mse': float(np.mean(d2[ok])) if ok.any() else float('nan'),
+                    'rms': float(np.sqrt(np.mean(d2[ok]))) if ok.any() else float('nan'),
+                    'max_abs': float(np.sqrt(np.max(d2[ok]))) if ok.any() else float('nan'),
+                    'settling_time': float('nan')})
     return out
 
 

@@ -68,17 +68,26 @@ def declare_params(node, specs):
 
 
 def _stamp_kind(type_name: str) -> str:
-    """'header' / 'time' when the first field carries the message's time, else ''."""
+    """Where the message's time is: 'header' / 'time' (first field), 'seq_header' (first field
+    a sequence of messages that start with a Header, e.g. MarkerArray), else ''."""
     try:
         for line in msgdefs.msg_text(type_name).splitlines():
             line = line.split('#', 1)[0].strip()
-            if not line:
-                continue
+            if not line or '=' in line.split(None, 1)[-1].split()[0]:
+                continue                     # blank, or a constant (int32 ARROW=0)
             t = line.split()[0]
             if t in ('std_msgs/Header', 'Header'):
                 return 'header'
             if t in ('builtin_interfaces/Time',):
                 return 'time'
+            if t.endswith('[]'):
+                elem = t[:-2]
+                if '/' not in elem:
+                    elem = f"{type_name.split('/')[0]}/msg/{elem}"
+                elif elem.count('/') == 1:
+                    elem = elem.replace('/', '/msg/')
+                if _stamp_kind(elem) == 'header':
+                    return 'seq_header'
             return ''
     except (msgdefs.DefinitionNotFound, OSError):
         return ''
@@ -211,9 +220,13 @@ class BagRecorder(Node):
                 if last is not None and seq > last + 1:
                     self.dropped[topic] += seq - last - 1
                 self._seq[topic] = seq if last is None else max(seq, last)
-            if kind and len(data) >= 12:
+            if kind in ('header', 'time') and len(data) >= 12:
                 sec = int.from_bytes(data[4:8], 'little', signed=True)
                 nsec = int.from_bytes(data[8:12], 'little')
+                pub = sec * 1_000_000_000 + nsec
+            elif kind == 'seq_header' and len(data) >= 16 and int.from_bytes(data[4:8], 'little') > 0:
+                sec = int.from_bytes(data[8:12], 'little', signed=True)     # the first element's stamp
+                nsec = int.from_bytes(data[12:16], 'little')
                 pub = sec * 1_000_000_000 + nsec
             else:
                 pub = info.get('source_timestamp', recv) if isinstance(info, dict) else recv
