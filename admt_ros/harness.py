@@ -102,9 +102,8 @@ def _num_list(v):
 def graph_spec(s: scn.Scenario, *, record: bool = False, collect: bool = True) -> GraphSpec:
     plant_cls = registry.plant_class(s.plant.kind)
     plant_params = s.plant.resolved_params(s.plant_node)
-    plant_node_keys = {p.name for p in __import__('admt_ros.ros.plant_node', fromlist=['NODE_PARAMS']).NODE_PARAMS}
-    model_params = {k: v for k, v in plant_params.items() if k not in plant_node_keys}
-    node_params = {k: v for k, v in plant_params.items() if k in plant_node_keys}
+    model_params = {k: v for k, v in plant_params.items() if k not in scn.PLANT_NODE_KEYS}
+    node_params = {k: v for k, v in plant_params.items() if k in scn.PLANT_NODE_KEYS}
     plant = plant_cls(**model_params)
     has_ctrl = s.controller is not None and len(plant.input_names) > 0
     node_params.update(time_mode=s.mode, duration=float(s.duration), exit_on_end=True,

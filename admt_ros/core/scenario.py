@@ -34,6 +34,7 @@ from pathlib import Path
 import yaml
 
 from . import registry
+from .node_params import PLANT_NODE_PARAMS
 from .params import ParameterError, load_params_yaml, merge_params
 
 TIME_MODES = ('lockstep', 'realtime')
@@ -183,11 +184,9 @@ def list_scenarios() -> list[str]:
 
 # --- building the pure objects ----------------------------------------------------------
 
-# plant-node parameters (admt_ros.ros.plant_node.NODE_PARAMS) a scenario may set beside the
-# model's own; the batch path drops them (e.g. the four-bar's wait_for_command: false)
-PLANT_NODE_KEYS = ('time_mode', 'dt', 'duration', 'real_time_factor', 'wait_for_command', 'wait_for_subscribers',
-                   'lockstep_resend', 'command_timeout', 'marker_period', 'diagnostics_period', 'publish_clock',
-                   'exit_on_end')
+# plant-node parameters a scenario may set beside the model's own; the batch path drops them
+# (e.g. the four-bar's wait_for_command: false)
+PLANT_NODE_KEYS = tuple(p.name for p in PLANT_NODE_PARAMS)
 
 
 def build_plant(s: Scenario):

@@ -16,28 +16,12 @@ from visualization_msgs.msg import MarkerArray
 
 from ..core import registry
 from ..core.interfaces import ModelError
-from ..core.params import Param, validate
+from ..core.node_params import PLANT_NODE_PARAMS
+from ..core.params import validate
 from ..core.sim import dt_to_ns
 from . import msgs
 from .node_util import Throttle, declare, kind_main
 
-NODE_PARAMS = (
-    Param('time_mode', 'lockstep', 'lockstep: wait for the command answering each state; realtime: wall-clock timer',
-          '', 'str', choices=('lockstep', 'realtime')),
-    Param('dt', 0.0, 'control period (0: the model default)', 's', 'float', min=0.0),
-    Param('duration', 0.0, 'simulated time to run (0: forever)', 's', 'float', min=0.0),
-    Param('real_time_factor', 1.0, 'realtime mode: simulated seconds per wall second', '', 'float', min=0.0, exclusive_min=True),
-    Param('wait_for_command', True, 'lockstep: wait for effort_command after every state (false: free-run)', '', 'bool'),
-    Param('wait_for_subscribers', 0, 'joint_states subscribers to wait for before t = 0', '', 'int', min=0),
-    Param('wait_for_recorders', 0, 'subscribers every other published topic (outputs, markers, /clock, /diagnostics) '
-          'must have before t = 0', '', 'int', min=0),
-    Param('lockstep_resend', 0.25, 'lockstep: re-publish the state if no command came within this wall time', 's', 'float', min=0.0, exclusive_min=True),
-    Param('command_timeout', 0.5, 'realtime: hold the last valid command this long, then apply zero effort', 's', 'float', min=0.0),
-    Param('marker_period', 0.05, 'simulated time between MarkerArray drawings (0: off)', 's', 'float', min=0.0),
-    Param('diagnostics_period', 1.0, 'simulated time between /diagnostics reports (0: off)', 's', 'float', min=0.0),
-    Param('publish_clock', True, 'publish /clock with the simulation time', '', 'bool'),
-    Param('exit_on_end', True, 'exit when duration is reached', '', 'bool'),
-)
 
 
 class PlantNode(Node):
@@ -45,7 +29,7 @@ class PlantNode(Node):
         name = node_name or f'{kind}_plant'
         super().__init__(name, namespace=namespace if namespace is not None else f'/{kind}', **node_kw)
         cls = registry.plant_class(kind)
-        self.cfg = validate(NODE_PARAMS, declare(self, NODE_PARAMS), where=name)
+        self.cfg = validate(PLANT_NODE_PARAMS, declare(self, PLANT_NODE_PARAMS), where=name)
         self.model = cls(**declare(self, cls.PARAMS))
         self.kind = kind
         m = self.model

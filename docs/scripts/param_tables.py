@@ -9,7 +9,7 @@ from admt_ros.core.params import markdown_table
 
 
 def main(kinds):
-    from admt_ros.ros.plant_node import NODE_PARAMS
+    from admt_ros.core.node_params import PLANT_NODE_PARAMS as NODE_PARAMS
     if not kinds or 'plant_node' in kinds:
         print('#### Every plant node\n')
         print(markdown_table(NODE_PARAMS) + '\n')
