@@ -123,21 +123,17 @@ class AnalysisNode(Node):
 
 def main(argv=None) -> int:
     from .node_util import run_node
-    holder = {}
-
-    def make():
-        holder['n'] = AnalysisNode()
-        return holder['n']
-
     t0 = time.monotonic()
-    rc = run_node(make, 'analysis_node', argv)
-    n = holder.get('n')
-    if n is not None and n.last_report is not None:
-        r = n.last_report
-        print(f'analysis_node: {n.received} messages in {time.monotonic() - t0:.1f} s, '
-              f'{len(r["tracking"])} tracking and {len(r["sperling"])} Sperling entries'
-              + (f'; report {n.cfg["report"]}' if n.cfg['report'] else ''), flush=True)
-    return rc
+
+    def report(n, rc):
+        if n.last_report is not None:
+            r = n.last_report
+            print(f'analysis_node: {n.received} messages in {time.monotonic() - t0:.1f} s, '
+                  f'{len(r["tracking"])} tracking and {len(r["sperling"])} Sperling entries'
+                  + (f'; report {n.cfg["report"]}' if n.cfg['report'] else ''), flush=True)
+        return rc
+
+    return run_node(AnalysisNode, 'analysis_node', argv, after=report)
 
 
 if __name__ == '__main__':

@@ -74,8 +74,12 @@ class Throttle:
         return False
 
 
-def run_node(make_node, name: str, argv=None) -> int:
-    """Console-script main: init, build (ParameterError -> one line, exit 2), spin to the end."""
+def run_node(make_node, name: str, argv=None, after=None) -> int:
+    """Console-script main: init, build (ParameterError -> one line, exit 2), spin to the end.
+
+    ``after(node, rc) -> rc`` runs once the node is closed and before it is destroyed (final
+    summaries, an exit status from what the node counted).
+    """
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
 
@@ -97,7 +101,6 @@ def run_node(make_node, name: str, argv=None) -> int:
             return fail(name, exc)
         ex = EventsExecutor()
         ex.add_node(node)
-        rc = 0
         try:
             while rclpy.ok() and not stop['flag'] and not getattr(node, 'finished', False):
                 ex.spin_once(timeout_sec=0.1)
@@ -107,6 +110,8 @@ def run_node(make_node, name: str, argv=None) -> int:
         if close is not None:
             close()
         rc = getattr(node, 'exit_code', 0)
+        if after is not None:
+            rc = after(node, rc)
         ex.shutdown()
         node.destroy_node()
         return rc

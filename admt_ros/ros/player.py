@@ -247,18 +247,13 @@ class BagPlayer(Node):
 
 def main(argv=None) -> int:
     from .node_util import run_node
-    holder = {}
 
-    def make():
-        holder['n'] = BagPlayer()
-        return holder['n']
-
-    rc = run_node(make, 'bag_player', argv)
-    n = holder.get('n')
-    if n is not None:
+    def report(n, rc):
         print(f'bag_player: published {n.published} messages'
               + (f', {n.ack_timeouts} acknowledgement timeouts' if n.ack_timeouts else ''), flush=True)
-    return rc
+        return rc
+
+    return run_node(BagPlayer, 'bag_player', argv, after=report)
 
 
 if __name__ == '__main__':

@@ -319,19 +319,14 @@ def format_summary(s: dict) -> str:
 
 def main(argv=None) -> int:
     from .node_util import run_node
-    holder = {}
 
-    def make():
-        holder['node'] = BagRecorder()
-        return holder['node']
-
-    rc = run_node(make, 'bag_recorder', argv)
-    node = holder.get('node')
-    if node is not None:
+    def report(node, rc):
         print(format_summary(node.summary()), flush=True)
-        if sum(node.dropped.values()) or sum(node.lost.values()):
-            return 3 if rc == 0 else rc
-    return rc
+        if rc == 0 and (sum(node.dropped.values()) or sum(node.lost.values())):
+            return 3
+        return rc
+
+    return run_node(BagRecorder, 'bag_recorder', argv, after=report)
 
 
 if __name__ == '__main__':
