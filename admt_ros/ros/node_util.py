@@ -1,6 +1,7 @@
 """Shared node plumbing: parameters from Param specs, one-line errors, the spin loop."""
 from __future__ import annotations
 
+import gc
 import itertools
 import json
 import os
@@ -321,6 +322,10 @@ def run_node(make_node, name: str, argv=None, after=None) -> int:
             return fail(name, exc)
         ex = EventsExecutor()
         ex.add_node(node)
+        # what start-up built (modules, compiled kernels, the node) leaves the collector's reach: a
+        # full collection of it stalls the loop (32 ms measured in the 3PRR plant, 32 periods)
+        gc.collect()
+        gc.freeze()
         try:
             while rclpy.ok() and not stop['flag'] and not getattr(node, 'finished', False):
                 ex.spin_once(timeout_sec=0.1)
