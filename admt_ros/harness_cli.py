@@ -39,6 +39,7 @@ def summarize(s, args, res) -> dict:
                'startup_s': res.startup_s,
                'steps_per_s': ps.get('steps_per_s'), 'real_time_factor': ps.get('real_time_factor'),
                'late_steps': ps.get('late_steps'), 'late_steps_after_grace': ps.get('late_steps_after_grace'),
+               'max_lateness_s': ps.get('max_lateness_s'), 'held_commands': ps.get('held_commands'),
                'rejected_commands': ps.get('rejected_commands'), 'foreign_commands': ps.get('foreign_commands'),
                'stale_commands': ps.get('stale_commands'),
                'plant_error': res.plant_error, 'returncodes': res.returncodes,

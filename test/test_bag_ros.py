@@ -71,7 +71,7 @@ def test_run_record_prints_the_counts_read_from_the_bag(tmp_path, capfd):
     import json
     s = json.loads((tmp_path / 's.json').read_text())
     assert s['topics_source'] == 'bag' and s['topics']['/fourbar/joint_states'] == 51 and s['lost'] == {}
-    for key in ('real_time_factor', 'late_steps', 'startup_s', 'steps_per_s'):
+    for key in ('real_time_factor', 'late_steps', 'held_commands', 'startup_s', 'steps_per_s'):
         assert key in s and s[key] is not None, key
 
 

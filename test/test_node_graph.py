@@ -401,3 +401,55 @@ def test_topics_nobody_subscribes_wait_for_a_subscriber(ros_domain):
         assert pub['/continuum/end_effector'] >= len(got) and pub['/clock'] == 0
     finally:
         g.close()
+
+
+@pytest.mark.parametrize('wait', [10.0, 0.0])
+def test_realtime_waits_for_a_slow_controller_or_counts_held_commands(ros_domain, monkeypatch, wait):
+    """A controller that answers 1.5 periods after each state, in its own executor: with
+    command_wait the plant steps on every answer and falls behind real time (said, counted);
+    with 0 it keeps the schedule and counts the steps that applied an older command."""
+    import threading
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from admt_ros.control.fl import FeedbackLinearization
+    from admt_ros.ros.controller_node import ControllerNode
+    from admt_ros.ros.msgs import QOS
+    from admt_ros.ros.plant_node import PlantNode
+    compute = FeedbackLinearization.compute
+
+    def slow(self, t, q, qd, ref):
+        time.sleep(1.5 * DT)
+        return compute(self, t, q, qd, ref)
+    monkeypatch.setattr(FeedbackLinearization, 'compute', slow)
+    s = scn.load('continuum_point_to_point_fl').with_overrides(duration=0.3, dt=DT)
+    spec = graph_spec(s, collect=False)
+    gc, gp = Graph(ros_domain), Graph(ros_domain)
+    stop = threading.Event()
+    try:
+        gc.add(ControllerNode('fl', namespace='/continuum', context=gc.ctx,
+                              parameter_overrides=_params_list(spec.controller_params)))
+        th = threading.Thread(target=lambda: [gc.ex.spin_once(timeout_sec=0.01) for _ in iter(stop.is_set, True)])
+        th.start()
+        pp = {**spec.plant_params, **spec.plant_node_params, 'time_mode': 'realtime', 'command_wait': wait,
+              'wait_for_diagnostics': 1}
+        diag = []
+        lis = gp.add(rclpy.create_node('diag_listener', context=gp.ctx))
+        lis.create_subscription(DiagnosticArray, '/diagnostics', diag.append, QOS)
+        plant = gp.add(PlantNode('continuum', context=gp.ctx, parameter_overrides=_params_list(pp)))
+        assert gp.until(lambda: plant.finished, 60.0)
+    finally:
+        stop.set()
+        th.join(10)
+        gp.close()
+        gc.close()
+    st = plant.stats()
+    assert plant.error is None and st['steps'] == 300 and plant.bound == '/continuum/fl_controller'
+    warns = {x.message for a in diag for x in a.status if x.level == DiagnosticStatus.WARN}
+    if wait:
+        assert st['held_commands'] == 0                         # every step applied the answer to its state
+        assert st['real_time_factor'] < 0.8 and st['late_steps_after_grace'] > 0
+        assert 'behind real time' in warns
+    else:
+        assert st['held_commands'] > 100                        # the schedule kept, the commands older
+        assert st['max_lateness_s'] >= 0.0

@@ -22,6 +22,9 @@ PLANT_NODE_PARAMS = (
     Param('wait_for_diagnostics', 0, '/diagnostics subscribers to wait for before t = 0', '', 'int', min=0),
     Param('command_timeout', 0.5, 'no valid effort_command for this wall time: WARN (log and /diagnostics); '
           'realtime also applies zero effort from then on', 's', 'float', min=0.0, exclusive_min=True),
+    Param('command_wait', 1.0, 'realtime with a controller: control periods, from the publication of a state, '
+          'that the next step waits for the command answering it before it applies the older one it holds '
+          '(counted: held_commands); 0: never waits', '', 'float', min=0.0),
     Param('lockstep_timeout', 0.0, 'lockstep: stop with exit status 4 after this wall time without a command '
           '(0: wait for ever)', 's', 'float', min=0.0),
     Param('marker_period', 0.05, 'simulated time between MarkerArray drawings (0: off)', 's', 'float', min=0.0),
@@ -35,7 +38,7 @@ PLANT_NODE_PARAMS = (
           'makes it refuse whenever its announcement arrives; 0 turns both checks off', 's', 'float', min=0.0),
     Param('exit_on_end', True, 'exit when duration is reached (false: stay, ~/reset starts again)', '', 'bool'),
 )
-PLANT_RUNTIME = ('real_time_factor', 'command_timeout', 'lockstep_timeout')
+PLANT_RUNTIME = ('real_time_factor', 'command_timeout', 'command_wait', 'lockstep_timeout')
 
 #: controller-node parameters besides the law's own, its reference.* and model.* parameters
 #: (plant, reference and joints come first: they decide which other parameters exist)

@@ -6,8 +6,12 @@ answers success with its own name (or, for a controller without ``~/ready``, the
 publisher once discovery has settled). Then publish the state at t = 0 once.
 
 lockstep: each state t_k is published once; the bound controller's command stamped t_k steps
-the plant to t_{k+1}. realtime: step k runs at wall start + k dt / real_time_factor, holding the
-latest command; late steps are counted and reported. Services ``~/reset``, ``~/pause``,
+the plant to t_{k+1}. realtime: step k runs at wall start + k dt / real_time_factor with the
+latest command. With a bound controller the step waits, up to ``command_wait`` periods from
+the publication of the state t_{k-1}, for the command answering it: a controller that falls
+behind slows the plant (late steps, counted and reported) instead of steering it with ever
+older commands; a step that gives up waiting applies the older command and counts it
+(``held_commands``). Late steps are counted and reported. Services ``~/reset``, ``~/pause``,
 ``~/step`` drive the simulation from outside in both modes.
 """
 from __future__ import annotations
@@ -88,12 +92,14 @@ class PlantNode(Node):
         self.last_state_t_ns = None         # stamp of the last joint_states published
         self.episode = 0
         self.counts = {'steps': 0, 'rejected_commands': 0, 'foreign_commands': 0, 'stale_commands': 0,
-                       'late_steps': 0, 'late_steps_after_grace': 0, 'resets': 0}
+                       'late_steps': 0, 'late_steps_after_grace': 0, 'held_commands': 0, 'resets': 0}
+        self._max_late = 0.0               # realtime: the largest lateness of a step [s]
         self._foreign_senders = {}
-        self._warn = {k: Throttle(2.0) for k in ('reject', 'foreign', 'late', 'nocmd', 'wait')}
+        self._warn = {k: Throttle(2.0) for k in ('reject', 'foreign', 'late', 'nocmd', 'wait', 'held')}
         self._w_first = self._w_last = None
         self._progress_wall = time.monotonic()
         self._last_cmd_wall = None
+        self._cmd_t_ns = -1                 # stamp of the latest command (realtime: fresh when == t_k)
         self._no_cmd = False
         self._behind = False
         self._pending = None               # lockstep: a command for t_k that came while paused
@@ -373,8 +379,10 @@ class PlantNode(Node):
             v['steps_per_s'] = (c['steps'] - 1) / span
             v['real_time_factor'] = (c['steps'] - 1) * self.dt / span
             v['first_step_wall'] = self._w_first_epoch
-        for key in ('late_steps', 'late_steps_after_grace', 'rejected_commands', 'foreign_commands',
-                    'stale_commands', 'resets'):
+        if not self.lockstep:
+            v['max_lateness_s'] = self._max_late
+        for key in ('late_steps', 'late_steps_after_grace', 'held_commands', 'rejected_commands',
+                    'foreign_commands', 'stale_commands', 'resets'):
             v[key] = c[key]
         v['controller'] = self.bound or ''
         for topic, n in self.published.items():
@@ -416,7 +424,9 @@ class PlantNode(Node):
                 if 'steps_per_s' in s else 'rate n/a')
         self.get_logger().info(
             f'finished: {c["steps"]} steps to t = {s["t"]:.6g} s ({s.get("wall_s", 0.0):.3f} s wall, {rate}), '
-            f'late steps {c["late_steps"]}, commands rejected {c["rejected_commands"]}, foreign '
+            f'late steps {c["late_steps"]}' + (f' (worst {1e3 * self._max_late:.3g} ms late), held commands '
+                                                f'{c["held_commands"]}' if not self.lockstep else '') +
+            f', commands rejected {c["rejected_commands"]}, foreign '
             f'{c["foreign_commands"]}, stale {c["stale_commands"]}')
         if self.cfg['exit_on_end']:
             self.finished = True
@@ -545,10 +555,13 @@ class PlantNode(Node):
             self._advance(u)
         else:
             self.u = u
+            self._cmd_t_ns = t_ns
             self._last_cmd_wall = time.monotonic()
             if self._rt_waiting and st == 'running':
                 self._rt_commanded = True
                 self._run()
+            elif st == 'running' and not self.lockstep and t_ns == self.k * self.dt_ns and self._step_timer is not None:
+                self._realtime_tick()       # the answer a due step waits for: step now
 
     def _free_run(self):
         end = time.monotonic() + 0.005
@@ -586,12 +599,24 @@ class PlantNode(Node):
         now = start = time.monotonic()
         budget = max(period, 0.002)
         late_now = on_time = False
+        wait = self.cfg['command_wait'] * period
         while self.state == 'running':
             due = self._w0 + (self.k - self._k0 + 1) * period
             if now < due:
                 on_time = True
                 break
-            if now - due > period:
+            if self.bound is not None and self._cmd_t_ns != self.k * self.dt_ns and not self._no_cmd:
+                if now < self._progress_wall + wait:
+                    break                   # the answer to this state steps it (_on_command), or the next tick
+                self.counts['held_commands'] += 1
+                if self._warn['held']():
+                    self.get_logger().warning(
+                        f't={self.t_ns * 1e-9:.3f} s: no answer to this state within {self.cfg["command_wait"]:g} '
+                        f'periods: stepping with the older command ({self.counts["held_commands"]} held so far)')
+            lateness = now - due
+            if lateness > self._max_late:
+                self._max_late = lateness
+            if lateness > period:
                 late_now = True
                 self.counts['late_steps'] += 1
                 if self.t_ns * 1e-9 >= REALTIME_GRACE_S:
@@ -659,6 +684,7 @@ class PlantNode(Node):
         self._step_armed = False
         self._no_cmd = False
         self._rt_commanded = False
+        self._cmd_t_ns = -1
         self.episode += 1
         self.counts['resets'] += 1
         self.state = 'paused' if was == 'paused' else 'running'
