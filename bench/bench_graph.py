@@ -9,9 +9,15 @@
   and imports of each node, the first call of the compiled kernels (numba cache load),
   discovery (a fresh node matching a running one), and the whole: the harness's
   ``startup_s`` (its start to the plant's first step).
+* ``platform``: what this machine does to a trivial 1 kHz loop without ROS, in the same run:
+  a busy loop's gaps (the process not running: hypervisor steal, preemption) and a
+  sleep-paced loop's late steps (started more than one period late), with the steal time
+  from /proc/stat. A plant cannot be on time more often than this floor.
 * ``realtime``: every shipped scenario with ``--time-mode realtime`` and ``--record``: the
   plant's measured real-time factor (first to last step), late steps (all, and after the
-  first 0.2 s of sim time), and whether the bag holds every reported message.
+  first 0.2 s of sim time), the worst lateness, the held commands (steps that applied a
+  command older than the answer to the previous state), and whether the bag holds every
+  reported message.
 
     .venv/bin/python bench/bench_graph.py [--reps 3] [--seconds 3] [--realtime-duration 2]
                                           [--skip-realtime] [--scenarios a,b]
@@ -179,6 +185,43 @@ def discovery() -> float:
     return float(p.stdout.strip().splitlines()[-1])
 
 
+# ----------------------------------------------------------------------------- platform floor
+def _steal_s() -> float:
+    with open('/proc/stat') as f:
+        return int(f.readline().split()[8]) / os.sysconf('SC_CLK_TCK')
+
+
+def platform(seconds: float, period: float = 1e-3) -> dict:
+    """A busy loop's gaps and a sleep-paced loop's late steps over ``seconds`` each (no ROS)."""
+    st0 = _steal_s()
+    t = time.monotonic()
+    end = t + seconds
+    gaps = []
+    while t < end:
+        n = time.monotonic()
+        if n - t > 0.5 * period:
+            gaps.append(n - t)
+        t = n
+    st1 = _steal_s()
+    t0 = time.monotonic()
+    late, worst, k = 0, 0.0, 0
+    while True:
+        k += 1
+        due = t0 + k * period
+        now = time.monotonic()
+        if now - t0 > seconds:
+            break
+        if due - now > 1e-4:
+            time.sleep(due - now - 5e-5)
+        while (now := time.monotonic()) < due:
+            pass
+        worst = max(worst, now - due)
+        late += now - due > period
+    return {'seconds': seconds, 'busy_gaps_over_1_period_per_s': sum(g > period for g in gaps) / seconds,
+            'busy_max_gap_s': max(gaps, default=0.0), 'steal_s_during_busy': st1 - st0,
+            'paced_late_steps_per_s': late / seconds, 'paced_max_lateness_s': worst}
+
+
 # ----------------------------------------------------------------------------- realtime
 def realtime(duration: float, names=None) -> dict:
     from admt_ros.core import scenario as scn
@@ -197,6 +240,7 @@ def realtime(duration: float, names=None) -> dict:
             ps = res.plant_stats
             out[name] = {'dt': s.dt, 'real_time_factor': ps.get('real_time_factor'),
                          'late_steps': ps.get('late_steps'), 'late_steps_after_0.2s': ps.get('late_steps_after_grace'),
+                         'max_lateness_s': ps.get('max_lateness_s'), 'held_commands': ps.get('held_commands'),
                          'steps': ps.get('steps'), 'lost': {t: list(v) for t, v in res.lost.items()},
                          'plant_error': (res.plant_error or '').splitlines()[-1:] or None, 'load_1min': load0,
                          'goal_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
@@ -226,6 +270,7 @@ def main():
                        'best_pingpong': max(pp), 'best_lockstep': best_ls, 'ratio_best': best_ls / max(pp),
                        'goal': 'steps/s >= 3000 or ratio >= 0.8'}
     out['startup'] = startup(a.reps)
+    out['platform'] = platform(a.seconds)
     if not a.skip_realtime:
         out['realtime_record'] = realtime(a.realtime_duration, [n for n in a.scenarios.split(',') if n] or None)
     out['load_1min_after'] = _load()
