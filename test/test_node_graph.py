@@ -403,11 +403,14 @@ def test_topics_nobody_subscribes_wait_for_a_subscriber(ros_domain):
         g.close()
 
 
-@pytest.mark.parametrize('wait', [10.0, 0.0])
+@pytest.mark.parametrize('wait', [50.0, 0.0])
 def test_realtime_waits_for_a_slow_controller_or_counts_held_commands(ros_domain, monkeypatch, wait):
     """A controller that answers 1.5 periods after each state, in its own executor: with
     command_wait the plant steps on every answer and falls behind real time (said, counted);
-    with 0 it keeps the schedule and counts the steps that applied an older command."""
+    with 0 it keeps the schedule and counts the steps that applied an older command. The
+    collector is off during the run: a full collection of the test process's heap stalls both
+    threads for longer than any wait (the nodes freeze their start-up heap, run_node)."""
+    import gc
     import threading
 
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -424,12 +427,13 @@ def test_realtime_waits_for_a_slow_controller_or_counts_held_commands(ros_domain
     monkeypatch.setattr(FeedbackLinearization, 'compute', slow)
     s = scn.load('continuum_point_to_point_fl').with_overrides(duration=0.3, dt=DT)
     spec = graph_spec(s, collect=False)
-    gc, gp = Graph(ros_domain), Graph(ros_domain)
+    gcon, gp = Graph(ros_domain), Graph(ros_domain)
     stop = threading.Event()
+    gc.disable()
     try:
-        gc.add(ControllerNode('fl', namespace='/continuum', context=gc.ctx,
-                              parameter_overrides=_params_list(spec.controller_params)))
-        th = threading.Thread(target=lambda: [gc.ex.spin_once(timeout_sec=0.01) for _ in iter(stop.is_set, True)])
+        gcon.add(ControllerNode('fl', namespace='/continuum', context=gcon.ctx,
+                                parameter_overrides=_params_list(spec.controller_params)))
+        th = threading.Thread(target=lambda: [gcon.ex.spin_once(timeout_sec=0.01) for _ in iter(stop.is_set, True)])
         th.start()
         pp = {**spec.plant_params, **spec.plant_node_params, 'time_mode': 'realtime', 'command_wait': wait,
               'wait_for_diagnostics': 1}
@@ -439,10 +443,11 @@ def test_realtime_waits_for_a_slow_controller_or_counts_held_commands(ros_domain
         plant = gp.add(PlantNode('continuum', context=gp.ctx, parameter_overrides=_params_list(pp)))
         assert gp.until(lambda: plant.finished, 60.0)
     finally:
+        gc.enable()
         stop.set()
         th.join(10)
         gp.close()
-        gc.close()
+        gcon.close()
     st = plant.stats()
     assert plant.error is None and st['steps'] == 300 and plant.bound == '/continuum/fl_controller'
     warns = {x.message for a in diag for x in a.status if x.level == DiagnosticStatus.WARN}
