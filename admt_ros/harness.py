@@ -475,7 +475,7 @@ class _InProcess(_Run):
                 self.ex.add_node(n)
             deadline = time.monotonic() + self.timeout
             while not plant.finished:
-                self.spin(0.05)
+                self.spin(min(0.05, plant.poll()))     # the realtime plant keeps its schedule here
                 self._check_domain()
                 for n in nodes:
                     if getattr(n, 'refusal', None):

@@ -458,3 +458,14 @@ def test_realtime_waits_for_a_slow_controller_or_counts_held_commands(ros_domain
     else:
         assert st['held_commands'] > 100                        # the schedule kept, the commands older
         assert st['max_lateness_s'] >= 0.0
+
+
+def test_realtime_console_script_keeps_the_schedule_in_its_spin_loop():
+    """Through run_node (console scripts, the schedule kept by PlantNode.poll, no step timer):
+    a closed loop runs its steps at the wall schedule, not faster, and reports its figures."""
+    from admt_ros.harness import run_scenario
+    res = run_scenario('continuum_point_to_point_fl', mode='subprocess', duration=0.3, dt=DT, time_mode='realtime')
+    ps = res.plant_stats
+    assert res.plant_error is None and res.plant_exit == 0 and len(res.signals) == 301
+    assert ps['steps'] == 300 and 0.5 < ps['real_time_factor'] < 1.05
+    assert ps['max_lateness_s'] >= 0.0 and ps['held_commands'] >= 0 and ps['controller'] == '/continuum/fl_controller'

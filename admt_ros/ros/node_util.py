@@ -326,9 +326,10 @@ def run_node(make_node, name: str, argv=None, after=None) -> int:
         # full collection of it stalls the loop (32 ms measured in the 3PRR plant, 32 periods)
         gc.collect()
         gc.freeze()
+        poll = getattr(node, 'poll', None)     # a node keeping a wall schedule (the realtime plant)
         try:
             while rclpy.ok() and not stop['flag'] and not getattr(node, 'finished', False):
-                ex.spin_once(timeout_sec=0.1)
+                ex.spin_once(timeout_sec=poll() if poll is not None else 0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         refusal = getattr(node, 'refusal', None)

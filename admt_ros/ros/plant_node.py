@@ -149,6 +149,9 @@ class PlantNode(Node):
         self._watch_timer = None
         self._diag_timer = None
         self._step_timer = None
+        self._rt_active = False             # realtime: the wall schedule runs
+        self._next_wake = 0.0               # realtime: when the schedule next has work (monotonic s)
+        self._polled = False                # run_node's loop keeps the schedule (poll), no step timer
 
     # ------------------------------------------------------------------ helpers
     def _out_publishers(self):
@@ -321,6 +324,7 @@ class PlantNode(Node):
         if self._step_timer is not None:
             self.destroy_timer(self._step_timer)
             self._step_timer = None
+        self._rt_active = False
         if self.lockstep and self.wait_cmd:
             if self._pending is not None:
                 u, self._pending = self._pending, None
@@ -332,7 +336,10 @@ class PlantNode(Node):
         else:
             self._rt_waiting = False
             self._w0, self._k0 = time.monotonic(), self.k
-            self._step_timer = self.create_timer(self.dt / self.cfg['real_time_factor'], self._realtime_tick)
+            self._rt_active = True
+            self._next_wake = self._w0 + self.dt / self.cfg['real_time_factor']
+            if not self._polled:        # another executor loop (in-process harness, tests): a timer
+                self._step_timer = self.create_timer(self.dt / self.cfg['real_time_factor'], self._realtime_tick)
 
     # ------------------------------------------------------------------ publishing
     def _publish_state(self):
@@ -441,6 +448,7 @@ class PlantNode(Node):
         self.finished = True
 
     def _stop_stepping(self):
+        self._rt_active = False
         for tmr in (self._step_timer, self._watch_timer, self._diag_timer):
             if tmr is not None:
                 tmr.cancel()
@@ -560,7 +568,7 @@ class PlantNode(Node):
             if self._rt_waiting and st == 'running':
                 self._rt_commanded = True
                 self._run()
-            elif st == 'running' and not self.lockstep and t_ns == self.k * self.dt_ns and self._step_timer is not None:
+            elif st == 'running' and self._rt_active and t_ns == self.k * self.dt_ns:
                 self._realtime_tick()       # the answer a due step waits for: step now
 
     def _free_run(self):
@@ -593,7 +601,7 @@ class PlantNode(Node):
         Behind schedule it catches up by stepping at once, but yields to the executor after
         one period of work so commands, services and diagnostics keep being served.
         """
-        if self.state != 'running':
+        if self.state != 'running' or not self._rt_active:
             return
         period = self.dt / self.cfg['real_time_factor']
         now = start = time.monotonic()
@@ -602,11 +610,13 @@ class PlantNode(Node):
         wait = self.cfg['command_wait'] * period
         while self.state == 'running':
             due = self._w0 + (self.k - self._k0 + 1) * period
+            self._next_wake = due
             if now < due:
                 on_time = True
                 break
             if self.bound is not None and self._cmd_t_ns != self.k * self.dt_ns and not self._no_cmd:
                 if now < self._progress_wall + wait:
+                    self._next_wake = self._progress_wall + wait
                     break                   # the answer to this state steps it (_on_command), or the next tick
                 self.counts['held_commands'] += 1
                 if self._warn['held']():
@@ -631,9 +641,30 @@ class PlantNode(Node):
             self._advance(self._held_command())
             now = time.monotonic()
             if now - start > budget:
+                self._next_wake = now       # yield to the executor once, then go on
                 break
         if on_time and not late_now and self._behind:
             self._behind = False
+
+    def poll(self) -> float:
+        """run_node's spin loop calls this before every wait: realtime, it runs the steps that are
+        due and returns the seconds until the next one, the executor's wait timeout. The schedule is
+        then kept to that timeout's resolution rather than by a one-period rclpy timer, whose
+        period drifts (the EventsExecutor's 1 ms timer fell 2-42 ms behind in 4000 ticks; waiting
+        in spin_once until the due time: median 0.12-0.15 ms late, 7-27 ticks of 3800 over 1 ms).
+        Other executor loops (the in-process harness, tests) get the timer."""
+        if not self._polled:
+            self._polled = True
+            if self._rt_active and self._step_timer is not None:
+                self.destroy_timer(self._step_timer)
+                self._step_timer = None
+        if not self._rt_active or self.state != 'running':
+            return 0.1
+        if time.monotonic() >= self._next_wake:
+            self._realtime_tick()
+            if not self._rt_active or self.state != 'running':
+                return 0.1
+        return min(0.1, max(0.0, self._next_wake - time.monotonic()))
 
     def _watch(self):
         """Wall-paced checks: liveness of the lockstep loop, the publisher count, /clock consumers."""
@@ -712,6 +743,7 @@ class PlantNode(Node):
         t = self.t_ns * 1e-9
         if req.data and self.state == 'running':
             self.state = 'paused'
+            self._rt_active = False
             if self._step_timer is not None:
                 self.destroy_timer(self._step_timer)
                 self._step_timer = None
