@@ -40,6 +40,13 @@ from ..bag.writer import BagError, BagWriteError, BagWriter, default_qos
 from ..core.params import Param, validate
 from .node_util import declare
 
+#: the callbacks wake the writer thread only once this many messages wait; else it drains the
+#: queue every WAKE_S. Waking it for every message cost a thread switch and a GIL hand-over
+#: per message (Condition.wait/notify: a third of the recorder's samples under py-spy at 7
+#: messages per 1 kHz step)
+WAKE_BATCH = 256
+WAKE_S = 0.02
+IDLE_FLUSH_S = 0.2      # an idle writer closes a chunk that is old enough this often
 WRITE_FAILED = 4        # exit status: a write failed (disk full, I/O error); 3: messages lost
 
 PARAMS = (
@@ -262,8 +269,9 @@ class BagRecorder(Node):
             q.append(('msg', (topic, data, recv, pub)))
             self.counts[topic] += 1
             self._last_rx = time.monotonic()
-            with cv:
-                cv.notify()
+            if len(q) >= WAKE_BATCH:        # else the writer drains on its own every WAKE_S
+                with cv:
+                    cv.notify()
             if reported is not None:
                 self._note_diagnostics(data)
         return cb
@@ -303,17 +311,22 @@ class BagRecorder(Node):
     # ----------------------------------------------------------- writer thread
     def _writer_loop(self):
         q, cv, w = self._q, self._cv, self.writer
+        idle_since = time.monotonic()
         while True:
             with cv:
-                while not q and not self._stop:
-                    cv.wait(timeout=0.2)
-                    if not q and not self._stop and not w.failed:
+                if len(q) < WAKE_BATCH and not self._stop:
+                    cv.wait(timeout=WAKE_S)
+                if not q:
+                    if self._stop:
+                        return
+                    if not w.failed and time.monotonic() - idle_since >= IDLE_FLUSH_S:
+                        idle_since = time.monotonic()
                         try:
                             w.flush()                  # time-based chunk close while idle
                         except BagWriteError as exc:
                             self._write_failed(exc)
-                if not q and self._stop:
-                    return
+                    continue
+            idle_since = time.monotonic()
             while q:
                 kind, item = q.popleft()
                 try:
