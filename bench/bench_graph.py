@@ -9,6 +9,10 @@
   and imports of each node, the first call of the compiled kernels (numba cache load),
   discovery (a fresh node matching a running one), and the whole: the harness's
   ``startup_s`` (its start to the plant's first step).
+* ``publish_cost``: the wall time of one raw-bytes ``publish`` of an 8-effort JointState
+  (our QoS: reliable, keep last 1000) at 1 kHz with 0, 1 and 2 subscribers in other
+  processes (median, 90th percentile, mean; interleaved, each config ``--reps`` times, best
+  median). Every message a step sends costs its publisher this much.
 * ``platform``: what this machine does to a trivial 1 kHz loop without ROS, in the same run:
   a busy loop's gaps (the process not running: hypervisor steal, preemption) and a
   sleep-paced loop's late steps (started more than one period late), with the steal time
@@ -20,7 +24,7 @@
   reported message.
 
     .venv/bin/python bench/bench_graph.py [--reps 3] [--seconds 3] [--realtime-duration 2]
-                                          [--skip-realtime] [--scenarios a,b]
+                                          [--skip-realtime] [--scenarios a,b] [--command-wait W]
 
 The machine load (1-minute load average, from /proc/loadavg) is reported before and after.
 """
@@ -185,6 +189,67 @@ def discovery() -> float:
     return float(p.stdout.strip().splitlines()[-1])
 
 
+# ----------------------------------------------------------------------------- publish cost
+def _cost_peer(role: str, seconds: float, subs: int):
+    """'cost_sub': count messages on /bench/cost; 'cost_pub': publish at 1 kHz, time each publish."""
+    import numpy as np
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import JointState
+
+    from admt_ros.ros.msgs import QOS, JointStateCodec
+    rclpy.init()
+    node = rclpy.create_node(f'bench_{role}_{os.getpid()}')
+    ex = EventsExecutor()
+    ex.add_node(node)
+    if role == 'cost_sub':
+        node.create_subscription(JointState, '/bench/cost', lambda data: None, QOS, raw=True)
+        end = time.monotonic() + seconds + 30
+        while time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.1)
+        return
+    pub = node.create_publisher(JointState, '/bench/cost', QOS)
+    codec = JointStateCodec(NAMES, '/bench', (0, 0, 8))
+    while pub.get_subscription_count() < subs:
+        ex.spin_once(timeout_sec=0.05)
+    time.sleep(0.3)
+    z, ts = np.zeros(8), []
+    n = int(seconds * 1000)
+    t0 = time.monotonic()
+    for k in range(n):
+        due = t0 + k * 1e-3
+        while (now := time.monotonic()) < due:
+            ex.spin_once(timeout_sec=due - now)
+        data = codec.encode(k, (), (), z)
+        a = time.perf_counter()
+        pub.publish(data)
+        ts.append(time.perf_counter() - a)
+    us = np.array(ts[n // 10:]) * 1e6
+    print(json.dumps({'median_us': float(np.median(us)), 'p90_us': float(np.percentile(us, 90)),
+                      'mean_us': float(us.mean())}), flush=True)
+
+
+def publish_cost(seconds: float, reps: int) -> dict:
+    from admt_ros.harness import ros_domain
+    me = [sys.executable, str(Path(__file__).resolve())]
+    runs = {n: [] for n in (0, 1, 2)}
+    for _ in range(reps):
+        for nsub in runs:                             # interleaved
+            with ros_domain() as dom:
+                env = dict(os.environ, ROS_DOMAIN_ID=str(dom))
+                subs = [subprocess.Popen(me + ['--peer', 'cost_sub', '--seconds', str(seconds)], env=env)
+                        for _ in range(nsub)]
+                try:
+                    out = subprocess.run(me + ['--peer', 'cost_pub', '--seconds', str(seconds), '--subs', str(nsub)],
+                                         env=env, capture_output=True, text=True, timeout=120)
+                finally:
+                    for p in subs:
+                        p.kill()
+                        p.wait()
+            runs[nsub].append(json.loads(out.stdout.strip().splitlines()[-1]))
+    return {f'{n}_subscribers': min(r, key=lambda x: x['median_us']) for n, r in runs.items()}
+
+
 # ----------------------------------------------------------------------------- platform floor
 def _steal_s() -> float:
     with open('/proc/stat') as f:
@@ -223,7 +288,7 @@ def platform(seconds: float, period: float = 1e-3) -> dict:
 
 
 # ----------------------------------------------------------------------------- realtime
-def realtime(duration: float, names=None) -> dict:
+def realtime(duration: float, names=None, command_wait=None) -> dict:
     from admt_ros.core import scenario as scn
     from admt_ros.harness import run_scenario
     out = {}
@@ -233,7 +298,8 @@ def realtime(duration: float, names=None) -> dict:
             load0 = _load()
             try:
                 res = run_scenario(s, mode='subprocess', duration=min(duration, s.duration), time_mode='realtime',
-                                   record_dir=Path(tmp) / 'bag')
+                                   record_dir=Path(tmp) / 'bag',
+                                   plant_params=None if command_wait is None else {'command_wait': command_wait})
             except Exception as exc:          # noqa: BLE001 - reported, the bench goes on
                 out[name] = {'error': str(exc).splitlines()[0]}
                 continue
@@ -256,8 +322,13 @@ def main():
     ap.add_argument('--realtime-duration', type=float, default=2.0)
     ap.add_argument('--skip-realtime', action='store_true')
     ap.add_argument('--scenarios', default='', help='comma-separated realtime scenarios (default: all)')
-    ap.add_argument('--peer', choices=('ping', 'pong'), help=argparse.SUPPRESS)
+    ap.add_argument('--command-wait', type=float, default=None,
+                    help="realtime runs: the plant's command_wait (default: the node's, 5 periods)")
+    ap.add_argument('--peer', choices=('ping', 'pong', 'cost_pub', 'cost_sub'), help=argparse.SUPPRESS)
+    ap.add_argument('--subs', type=int, default=0, help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.peer in ('cost_pub', 'cost_sub'):
+        return _cost_peer(a.peer, a.seconds, a.subs)
     if a.peer:
         return _peer(a.peer, a.seconds)
     out = {'benchmark': 'graph', 'load_1min_before': _load(), 'cores': os.cpu_count()}
@@ -270,9 +341,12 @@ def main():
                        'best_pingpong': max(pp), 'best_lockstep': best_ls, 'ratio_best': best_ls / max(pp),
                        'goal': 'steps/s >= 3000 or ratio >= 0.8'}
     out['startup'] = startup(a.reps)
+    out['publish_cost'] = publish_cost(a.seconds, a.reps)
     out['platform'] = platform(a.seconds)
     if not a.skip_realtime:
-        out['realtime_record'] = realtime(a.realtime_duration, [n for n in a.scenarios.split(',') if n] or None)
+        out['realtime_record'] = realtime(a.realtime_duration, [n for n in a.scenarios.split(',') if n] or None,
+                                          a.command_wait)
+        out['realtime_record_command_wait'] = a.command_wait if a.command_wait is not None else 'node default (5)'
     out['load_1min_after'] = _load()
     print(json.dumps(out, indent=2))
 

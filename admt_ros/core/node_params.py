@@ -22,7 +22,7 @@ PLANT_NODE_PARAMS = (
     Param('wait_for_diagnostics', 0, '/diagnostics subscribers to wait for before t = 0', '', 'int', min=0),
     Param('command_timeout', 0.5, 'no valid effort_command for this wall time: WARN (log and /diagnostics); '
           'realtime also applies zero effort from then on', 's', 'float', min=0.0, exclusive_min=True),
-    Param('command_wait', 1.0, 'realtime with a controller: control periods, from the publication of a state, '
+    Param('command_wait', 5.0, 'realtime with a controller: control periods, from the publication of a state, '
           'that the next step waits for the command answering it before it applies the older one it holds '
           '(counted: held_commands); 0: never waits', '', 'float', min=0.0),
     Param('lockstep_timeout', 0.0, 'lockstep: stop with exit status 4 after this wall time without a command '
