@@ -4,7 +4,8 @@
   observing /diagnostics only), the plant's own steps/s from its first to its last step,
   against a raw-bytes message ping-pong between two processes with the same two messages
   (a JointState of 8 joints out, a JointState of 8 efforts back): interleaved, best of N,
-  and the ratio of the two bests.
+  and the ratio of the two bests; also the CPU time per step of one side (the plant
+  process, the ping peer), least of N, and its ratio.
 * ``startup``: the parts of a two-node ``admt-ros run`` start-up, each best of N: interpreter
   and imports of each node, the first call of the compiled kernels (numba cache load),
   discovery (a fresh node matching a running one), and the whole: the harness's
@@ -86,9 +87,9 @@ def _peer(role: str, seconds: float):
         n['k'] += 1
         now = time.monotonic()
         if n['t0'] is None and now - n['start'] > warm:
-            n['t0'], n['k0'] = now, n['k']
+            n['t0'], n['k0'], n['c0'] = now, n['k'], time.process_time()
         if n['t0'] is not None and now - n['t0'] >= seconds:
-            n['t1'] = now
+            n['t1'], n['c1'] = now, time.process_time()
             return
         pub.publish(state.encode(r[0] + 1, r[3], z, z))
     node.create_subscription(JointState, '/bench/effort_command', on_cmd, QOS, raw=True)
@@ -99,10 +100,12 @@ def _peer(role: str, seconds: float):
     pub.publish(state.encode(0, z, z, z))
     while n['t1'] is None:
         ex.spin_once(timeout_sec=1.0)
-    print(json.dumps({'round_trips_per_s': (n['k'] - n['k0']) / (n['t1'] - n['t0'])}), flush=True)
+    k = n['k'] - n['k0']
+    print(json.dumps({'round_trips_per_s': k / (n['t1'] - n['t0']), 'cpu_per_round_trip_s': (n['c1'] - n['c0']) / k}),
+          flush=True)
 
 
-def pingpong(seconds: float) -> float:
+def pingpong(seconds: float) -> dict:
     from admt_ros.harness import ros_domain
     with ros_domain() as dom:
         env = dict(os.environ, ROS_DOMAIN_ID=str(dom))
@@ -114,7 +117,7 @@ def pingpong(seconds: float) -> float:
         finally:
             pong.kill()
             pong.wait()
-    return json.loads(out.stdout.strip().splitlines()[-1])['round_trips_per_s']
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def lockstep(seconds: float, dt: float) -> dict:
@@ -125,7 +128,8 @@ def lockstep(seconds: float, dt: float) -> dict:
     dt = dt or s.dt
     res = run_scenario(s, mode='subprocess', duration=seconds * 3000 * dt, dt=dt, collect='diagnostics')
     ps = res.plant_stats
-    return {'steps_per_s': ps.get('steps_per_s'), 'steps': ps.get('steps'), 'startup_s': res.startup_s}
+    return {'steps_per_s': ps.get('steps_per_s'), 'steps': ps.get('steps'), 'startup_s': res.startup_s,
+            'cpu_per_step_s': ps.get('cpu_per_step_s')}
 
 
 # ----------------------------------------------------------------------------- start-up
@@ -337,9 +341,18 @@ def main():
         pp.append(pingpong(a.seconds))
         ls.append(lockstep(a.seconds, a.dt))
     best_ls = max((r['steps_per_s'] or 0.0) for r in ls)
-    out['lockstep'] = {'dt': a.dt or 'scenario', 'pingpong_round_trips_per_s': pp, 'plant_steps_per_s': [r['steps_per_s'] for r in ls],
-                       'best_pingpong': max(pp), 'best_lockstep': best_ls, 'ratio_best': best_ls / max(pp),
-                       'goal': 'steps/s >= 3000 or ratio >= 0.8'}
+    rates = [r['round_trips_per_s'] for r in pp]
+    cpu_pp = min(r['cpu_per_round_trip_s'] for r in pp)
+    cpu_ls = min((r['cpu_per_step_s'] or 1.0) for r in ls)
+    out['lockstep'] = {'dt': a.dt or 'scenario', 'pingpong_round_trips_per_s': rates,
+                       'plant_steps_per_s': [r['steps_per_s'] for r in ls],
+                       'best_pingpong': max(rates), 'best_lockstep': best_ls, 'ratio_best': best_ls / max(rates),
+                       'goal': 'steps/s >= 3000 or ratio >= 0.8',
+                       # CPU time per step of one side (the ping peer / the plant process), least of N: less
+                       # sensitive to the VM's scheduling than the wall rates
+                       'pingpong_cpu_per_round_trip_s': [r['cpu_per_round_trip_s'] for r in pp],
+                       'plant_cpu_per_step_s': [r['cpu_per_step_s'] for r in ls],
+                       'cpu_ratio_best': cpu_pp / cpu_ls}
     out['startup'] = startup(a.reps)
     out['publish_cost'] = publish_cost(a.seconds, a.reps)
     out['platform'] = platform(a.seconds)

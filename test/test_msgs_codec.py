@@ -61,3 +61,14 @@ def test_trajectory_template():
     assert list(m.joint_names) == ['a', 'b', 'c'] and m.header.stamp.nanosec == 3
     assert (list(p.positions), list(p.velocities), list(p.accelerations)) == ([1, 2, 3], [4, 5, 6], [7, 8, 9])
     assert list(p.effort) == [] and (p.time_from_start.sec, p.time_from_start.nanosec) == (0, 0)
+
+
+def test_finite_vector_agrees_with_isfinite():
+    import numpy as np
+
+    from admt_ros.ros.msgs import finite_vector
+    big = np.finfo(float).max
+    for v in ([], [0.0], [1.0, -2.0, big, -big, 1e-320], [float('nan')], [1.0, float('inf')], [-float('inf'), 0.0],
+              [big, float('nan'), 3.0]):
+        a = np.array(v, float)
+        assert finite_vector(a) == bool(np.isfinite(a).all()), v

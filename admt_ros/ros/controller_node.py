@@ -320,7 +320,7 @@ class ControllerNode(Node):
         t = t_ns * 1e-9
         ref = self.reference(t)
         u = np.asarray(self.law.compute(t, q, qd, ref), float)
-        if not np.all(np.isfinite(u)):
+        if not msgs.finite_vector(u):
             self.counts['nonfinite_commands'] += 1
             if self._warn['nonfinite']():
                 self.get_logger().error(f't={t:.6f}s: control law returned non-finite effort; sending zero effort '

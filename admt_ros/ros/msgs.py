@@ -6,6 +6,7 @@ in rclpy, refilling one ~0.4 us, and ``publish`` serialises synchronously, so re
 from __future__ import annotations
 
 import array
+import functools
 import math
 import struct
 
@@ -51,8 +52,18 @@ def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def all_finite(*arrays) -> bool:
-    return all(bool(np.all(np.isfinite(a))) for a in arrays)
+@functools.cache
+def _zeros(n: int) -> np.ndarray:
+    z = np.zeros(n)
+    z.setflags(write=False)
+    return z
+
+
+def finite_vector(a: np.ndarray) -> bool:
+    """Every element of a 1-D float64 array is finite. One dot product with zeros (0 * inf and
+    0 * nan are nan, 0 * any finite value is 0): 0.5 µs against 1.6 µs for
+    ``np.isfinite(a).all()`` on 8 elements, on the per-step path of every node."""
+    return a.dot(_zeros(a.shape[0])) == 0.0
 
 
 class JointStateCodec:
@@ -128,7 +139,10 @@ class JointStateCodec:
 
     def finite(self) -> bool:
         """Every double of the last ``encode`` is finite."""
-        return all(bool(np.isfinite(v).all()) for v in self._views if v.size)
+        for v in self._views:
+            if v.size and not finite_vector(v):
+                return False
+        return True
 
     def decode(self, data):
         """(t_ns, position, velocity, effort) as read-only float64 arrays, or None."""

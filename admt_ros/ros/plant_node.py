@@ -386,6 +386,8 @@ class PlantNode(Node):
             v['steps_per_s'] = (c['steps'] - 1) / span
             v['real_time_factor'] = (c['steps'] - 1) * self.dt / span
             v['first_step_wall'] = self._w_first_epoch
+            # the plant process's CPU time per step (all its threads: DDS included), first to last step
+            v['cpu_per_step_s'] = (self._c_last - self._c_first) / (c['steps'] - 1)
         if not self.lockstep:
             v['max_lateness_s'] = self._max_late
         for key in ('late_steps', 'late_steps_after_grace', 'held_commands', 'rejected_commands',
@@ -464,7 +466,9 @@ class PlantNode(Node):
         if self._w_first is None:
             self._w_first = now
             self._w_first_epoch = time.time()
+            self._c_first = time.process_time()
         self._w_last = now
+        self._c_last = time.process_time()
         self.u_applied = u
         self.k += 1
         self.counts['steps'] += 1
@@ -533,7 +537,7 @@ class PlantNode(Node):
         if r is not None:
             t_ns = r[0]
             u = r[self._cmd_slot]
-            if not np.isfinite(u).all():
+            if not msgs.finite_vector(u):
                 return self._reject('effort_command has non-finite values')
             u = u.copy()
         else:
