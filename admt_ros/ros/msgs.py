@@ -6,7 +6,6 @@ in rclpy, refilling one ~0.4 us, and ``publish`` serialises synchronously, so re
 from __future__ import annotations
 
 import array
-import functools
 import math
 import struct
 
@@ -52,18 +51,11 @@ def stamp_ns(stamp: Time) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-@functools.cache
-def _zeros(n: int) -> np.ndarray:
-    z = np.zeros(n)
-    z.setflags(write=False)
-    return z
-
-
 def finite_vector(a: np.ndarray) -> bool:
-    """Every element of a 1-D float64 array is finite. One dot product with zeros (0 * inf and
-    0 * nan are nan, 0 * any finite value is 0): 0.5 µs against 1.6 µs for
-    ``np.isfinite(a).all()`` on 8 elements, on the per-step path of every node."""
-    return a.dot(_zeros(a.shape[0])) == 0.0
+    """Every element of a 1-D float array is finite: 0.5 µs against 1.6 µs for
+    ``np.isfinite(a).all()`` on 8 elements, on the per-step path of every node (and, unlike a
+    dot product with zeros, without numpy's RuntimeWarning for an infinite value)."""
+    return all(map(math.isfinite, a.tolist()))
 
 
 class JointStateCodec:
