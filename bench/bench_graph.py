@@ -5,7 +5,9 @@
   against a raw-bytes message ping-pong between two processes with the same two messages
   (a JointState of 8 joints out, a JointState of 8 efforts back): interleaved, best of N,
   and the ratio of the two bests; also the CPU time per step of one side (the plant
-  process, the ping peer), least of N, and its ratio.
+  process, the ping peer), least of N, and its ratio; and a third interleaved run, the
+  ping peer doing the continuum plant's per-step work itself (``ping_model``), which
+  separates what the model costs from what the node costs.
 * ``startup``: the parts of a two-node ``admt-ros run`` start-up, each best of N: interpreter
   and imports of each node, the first call of the compiled kernels (numba cache load),
   discovery (a fresh node matching a running one), and the whole: the harness's
@@ -53,7 +55,9 @@ def _load():
 
 # ----------------------------------------------------------------------------- ping-pong
 def _peer(role: str, seconds: float):
-    """One side of the ping-pong (a child process): 'ping' starts and counts, 'pong' answers."""
+    """One side of the ping-pong (a child process): 'ping' starts and counts, 'pong' answers;
+    'ping_model' is 'ping' doing the continuum plant's per-step work on each answer (step,
+    measure, joint efforts, encode, finiteness checks) without the node around it."""
     import numpy as np
     import rclpy
     from rclpy.experimental import EventsExecutor
@@ -81,6 +85,30 @@ def _peer(role: str, seconds: float):
     pub = node.create_publisher(JointState, '/bench/joint_states', QOS)
     n = {'k': 0, 't0': None, 't1': None, 'k0': 0}
     warm = 0.5
+    if role == 'ping_model':
+        import gc
+
+        from admt_ros.models.continuum import ContinuumArm
+        from admt_ros.ros.msgs import finite_vector
+        m = ContinuumArm()
+        xs = [np.array(m.initial_state(), float)]
+        m.step(0.0, xs[0].copy(), z, 1e-3)              # compiled kernels loaded before timing
+        gc.collect()
+        gc.freeze()                                      # as run_node does
+
+        def answer(r):
+            u = r[3]
+            if not finite_vector(u):
+                return
+            u = u.copy()
+            xs[0] = m.step(n['k'] * 1e-3, xs[0], u, 1e-3)
+            q, qd = m.measure(xs[0])
+            data = state.encode(r[0] + 1, q, qd, m.joint_efforts(0.0, xs[0], u))
+            state.finite()
+            pub.publish(data)
+    else:
+        def answer(r):
+            pub.publish(state.encode(r[0] + 1, r[3], z, z))
 
     def on_cmd(data):
         r = cmd.decode(data)
@@ -91,7 +119,7 @@ def _peer(role: str, seconds: float):
         if n['t0'] is not None and now - n['t0'] >= seconds:
             n['t1'], n['c1'] = now, time.process_time()
             return
-        pub.publish(state.encode(r[0] + 1, r[3], z, z))
+        answer(r)
     node.create_subscription(JointState, '/bench/effort_command', on_cmd, QOS, raw=True)
     while pub.get_subscription_count() < 1 or node.count_publishers('/bench/effort_command') < 1:
         ex.spin_once(timeout_sec=0.05)
@@ -105,14 +133,14 @@ def _peer(role: str, seconds: float):
           flush=True)
 
 
-def pingpong(seconds: float) -> dict:
+def pingpong(seconds: float, ping: str = 'ping') -> dict:
     from admt_ros.harness import ros_domain
     with ros_domain() as dom:
         env = dict(os.environ, ROS_DOMAIN_ID=str(dom))
         me = [sys.executable, str(Path(__file__).resolve())]
         pong = subprocess.Popen(me + ['--peer', 'pong', '--seconds', str(seconds)], env=env)
         try:
-            out = subprocess.run(me + ['--peer', 'ping', '--seconds', str(seconds)], env=env, capture_output=True,
+            out = subprocess.run(me + ['--peer', ping, '--seconds', str(seconds)], env=env, capture_output=True,
                                  text=True, timeout=120)
         finally:
             pong.kill()
@@ -328,7 +356,7 @@ def main():
     ap.add_argument('--scenarios', default='', help='comma-separated realtime scenarios (default: all)')
     ap.add_argument('--command-wait', type=float, default=None,
                     help="realtime runs: the plant's command_wait (default: the node's, 5 periods)")
-    ap.add_argument('--peer', choices=('ping', 'pong', 'cost_pub', 'cost_sub'), help=argparse.SUPPRESS)
+    ap.add_argument('--peer', choices=('ping', 'ping_model', 'pong', 'cost_pub', 'cost_sub'), help=argparse.SUPPRESS)
     ap.add_argument('--subs', type=int, default=0, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.peer in ('cost_pub', 'cost_sub'):
@@ -336,9 +364,10 @@ def main():
     if a.peer:
         return _peer(a.peer, a.seconds)
     out = {'benchmark': 'graph', 'load_1min_before': _load(), 'cores': os.cpu_count()}
-    pp, ls = [], []
+    pp, pm, ls = [], [], []
     for _ in range(a.reps):                       # interleaved
         pp.append(pingpong(a.seconds))
+        pm.append(pingpong(a.seconds, 'ping_model'))
         ls.append(lockstep(a.seconds, a.dt))
     best_ls = max((r['steps_per_s'] or 0.0) for r in ls)
     rates = [r['round_trips_per_s'] for r in pp]
@@ -352,7 +381,11 @@ def main():
                        # sensitive to the VM's scheduling than the wall rates
                        'pingpong_cpu_per_round_trip_s': [r['cpu_per_round_trip_s'] for r in pp],
                        'plant_cpu_per_step_s': [r['cpu_per_step_s'] for r in ls],
-                       'cpu_ratio_best': cpu_pp / cpu_ls}
+                       'cpu_ratio_best': cpu_pp / cpu_ls,
+                       # the ping peer doing the plant's per-step work (no node): what the model costs
+                       'pingpong_model_round_trips_per_s': [r['round_trips_per_s'] for r in pm],
+                       'pingpong_model_cpu_per_round_trip_s': [r['cpu_per_round_trip_s'] for r in pm],
+                       'ratio_best_lockstep_to_pingpong_model': best_ls / max(r['round_trips_per_s'] for r in pm)}
     out['startup'] = startup(a.reps)
     out['publish_cost'] = publish_cost(a.seconds, a.reps)
     out['platform'] = platform(a.seconds)
