@@ -223,7 +223,8 @@ def discovery() -> float:
 
 # ----------------------------------------------------------------------------- publish cost
 def _cost_peer(role: str, seconds: float, subs: int):
-    """'cost_sub': count messages on /bench/cost; 'cost_pub': publish at 1 kHz, time each publish."""
+    """'cost_sub': subscribes /bench/cost (reliable, raw); 'cost_pub': publishes at 1 kHz and times each
+    publish."""
     import numpy as np
     import rclpy
     from rclpy.experimental import EventsExecutor

@@ -319,11 +319,14 @@ class PlantNode(Node):
         if self.state == 'running':
             self._run()
 
-    def _run(self):
-        """Start stepping in the current mode (after start, resume or a real_time_factor change)."""
+    def _drop_step_timer(self):
         if self._step_timer is not None:
             self.destroy_timer(self._step_timer)
             self._step_timer = None
+
+    def _run(self):
+        """Start stepping in the current mode (after start, resume or a real_time_factor change)."""
+        self._drop_step_timer()
         self._rt_active = False
         if self.lockstep and self.wait_cmd:
             if self._pending is not None:
@@ -338,7 +341,7 @@ class PlantNode(Node):
             self._w0, self._k0 = time.monotonic(), self.k
             self._rt_active = True
             self._next_wake = self._w0 + self.dt / self.cfg['real_time_factor']
-            if not self._polled:        # another executor loop (in-process harness, tests): a timer
+            if not self._polled:        # an executor loop that does not call poll (tests): a timer
                 self._step_timer = self.create_timer(self.dt / self.cfg['real_time_factor'], self._realtime_tick)
 
     # ------------------------------------------------------------------ publishing
@@ -656,12 +659,11 @@ class PlantNode(Node):
         then kept to that timeout's resolution rather than by a one-period rclpy timer, whose
         period drifts (the EventsExecutor's 1 ms timer fell 2-42 ms behind in 4000 ticks; waiting
         in spin_once until the due time: median 0.12-0.15 ms late, 7-27 ticks of 3800 over 1 ms).
-        Other executor loops (the in-process harness, tests) get the timer."""
+        The in-process harness calls it too; executor loops that do not (tests) get the timer."""
         if not self._polled:
             self._polled = True
-            if self._rt_active and self._step_timer is not None:
-                self.destroy_timer(self._step_timer)
-                self._step_timer = None
+            if self._rt_active:             # not lockstep's free-run timer
+                self._drop_step_timer()
         if not self._rt_active or self.state != 'running':
             return 0.1
         if time.monotonic() >= self._next_wake:
@@ -748,9 +750,7 @@ class PlantNode(Node):
         if req.data and self.state == 'running':
             self.state = 'paused'
             self._rt_active = False
-            if self._step_timer is not None:
-                self.destroy_timer(self._step_timer)
-                self._step_timer = None
+            self._drop_step_timer()
             self.get_logger().info(f'paused at t = {t:.6g} s')
             self._diagnostics(DiagnosticStatus.OK, 'paused')
         elif not req.data and self.state == 'paused':
