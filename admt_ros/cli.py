@@ -7,7 +7,9 @@ reproduce continuum`` never imports rclpy).
 from __future__ import annotations
 
 import argparse
+import difflib
 import importlib
+import re
 import sys
 
 COMMANDS = {
@@ -38,10 +40,39 @@ def _module(path):
         raise
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: the flag, what it allows, the closest name when misspelt."""
+
+    def error(self, message):
+        m = re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message)
+        if m:
+            names = re.findall(r"'([^']*)'", m.group(2))
+            close = difflib.get_close_matches(m.group(1), names, n=1, cutoff=0.5)
+            if close:
+                message += f'; did you mean {close[0]!r}?'
+        self.exit(2, f'{self.prog}: error: {message} (`{self.prog} --help` lists the options)\n')
+
+    def unknown(self, extra: list[str]):
+        """Refuse unrecognised arguments, naming the closest flag of this (sub-)command."""
+        flags = sorted({o for a in self._actions for o in a.option_strings if o.startswith('--')})
+        hints = []
+        for x in extra:
+            flag = x.split('=', 1)[0]
+            close = difflib.get_close_matches(flag, flags, n=1, cutoff=0.6) if flag.startswith('-') else []
+            hints += [f'{flag} -> {close[0]}'] if close else []
+        self.error('unrecognized arguments: ' + ' '.join(extra) + (f"; did you mean {', '.join(hints)}?" if hints else ''))
+
+
+def _version() -> str:
+    from . import __version__
+    return f'admt-ros {__version__} (python {sys.version.split()[0]})'
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = Parser(
         prog='admt-ros', description=__doc__.splitlines()[0],
         epilog='commands: ' + ', '.join(list(COMMANDS) + ['reproduce']) + '; `admt-ros COMMAND --help` for each.')
+    ap.add_argument('--version', action='version', version=_version(), help='print the version and exit')
     sub = ap.add_subparsers(dest='command', required=True, metavar='COMMAND')
     for name, (mod, help_) in COMMANDS.items():
         m = _module(mod)
@@ -49,7 +80,7 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         p = sub.add_parser(name, help=help_, description=help_)
         m.add_arguments(p)
-        p.set_defaults(_run=m.run)
+        p.set_defaults(_run=m.run, _parser=p)
     rp = sub.add_parser('reproduce', help="reproduce a paper's results in batch mode (no ROS graph)",
                         description="Reproduce a paper's results in batch mode: " + '; '.join(
                             f'{k}: {v}' for k, v in REPRODUCE.items()))
@@ -60,17 +91,22 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         p = rsub.add_parser(name, help=help_, description=help_)
         m.add_arguments(p)
-        p.set_defaults(_run=m.run)
+        p.set_defaults(_run=m.run, _parser=p)
     return ap
 
 
 def main(argv=None) -> int:
     from .core.params import ParameterError
-    args = build_parser().parse_args(argv)
+    ap = build_parser()
+    args, extra = ap.parse_known_args(argv)
+    if extra:
+        getattr(args, '_parser', ap).unknown(extra)
     try:
         return int(args._run(args) or 0)
     except ParameterError as exc:
-        print(f'admt-ros: error: {exc}', file=sys.stderr)
+        name = str(getattr(exc, 'name', ''))
+        prog = args._parser.prog if name.startswith('--') or name.isupper() else 'admt-ros'
+        print(f'{prog}: error: {exc}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -11,12 +11,13 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from .core.cliargs import int_range, positive
 
 
 def add_arguments(p):
     p.add_argument('scenario', help='scenario name in config/scenarios/ or a path to a scenario YAML')
-    p.add_argument('--duration', type=float, help='override the scenario duration [s]')
-    p.add_argument('--dt', type=float, help='override the control period [s]')
+    p.add_argument('--duration', type=positive('s'), help='override the scenario duration [s]')
+    p.add_argument('--dt', type=positive('s'), help='override the control period [s]')
     p.add_argument('--mode', choices=('subprocess', 'inprocess'), default='subprocess',
                    help='each node its own process (default), or all nodes in this process')
     p.add_argument('--time-mode', choices=('lockstep', 'realtime'), help='override the time mode')
@@ -24,7 +25,7 @@ def add_arguments(p):
                                                   '(the signals are then read back from the bag)')
     p.add_argument('--compare-batch', action='store_true', help='also run the batch path and report the largest difference')
     p.add_argument('--json', metavar='PATH', help='write a summary as JSON')
-    p.add_argument('--domain-id', type=int, default=None,
+    p.add_argument('--domain-id', type=int_range(0, 232, 'a ROS domain id'), default=None,
                    help='ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID if set, else a free one); '
                         'discovery stays on localhost; a domain with admt_ros nodes already running is refused')
 
@@ -57,6 +58,12 @@ def run(args) -> int:
     # kinds by name only: the nodes start before this process imports a model (the
     # reference kind and every parameter are checked by graph.build right after)
     s = scn.load(args.scenario, check_kinds=args.mode == 'inprocess')
+    duration = args.duration if args.duration is not None else s.duration
+    dt = args.dt if args.dt is not None else s.dt
+    if dt is not None and dt > duration:
+        from .core.params import ParameterError
+        raise ParameterError('--dt' if args.dt is not None else '--duration',
+                             f'the control period dt = {dt:g} s must not exceed the duration {duration:g} s')
     dom = args.domain_id if args.domain_id is not None else (
         int(os.environ['ROS_DOMAIN_ID']) if os.environ.get('ROS_DOMAIN_ID', '').isdigit() else None)
     try:

@@ -10,21 +10,25 @@ from __future__ import annotations
 
 import json
 import sys
+from .core.cliargs import int_range, positive
 
 
 def add_arguments(p):
     p.add_argument('study', help='study file (a path, or a name in config/studies/)')
     p.add_argument('--out', metavar='DIR', help='results folder (results.csv, study.json, plots/); '
                    'required except with --dry-run')
-    p.add_argument('--workers', type=int, default=None, metavar='N',
+    p.add_argument('--workers', type=int_range(1), default=None, metavar='N',
                    help='local worker processes (default: all cores; 1: in this process)')
     p.add_argument('--scheduler', metavar='ADDRESS', help='run on a Dask cluster: tcp://host:port of `dask scheduler`')
+    p.add_argument('--connect-timeout', type=positive('s'), default=None, metavar='S',
+                   help='give up on an unreachable --scheduler after S seconds (default: '
+                        '$ADMT_DASK_CONNECT_TIMEOUT, else 5)')
     p.add_argument('--dry-run', action='store_true',
                    help='print the cell count and an estimate from one cell measured here; run nothing else')
     p.add_argument('--plots', action='store_true', help='draw every metric against the swept parameters (DIR/plots/)')
     p.add_argument('--retry-failed', action='store_true', help='run failed cells again (default: they count as finished)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar / status lines')
-    p.add_argument('--status-every', type=int, metavar='N', help='without a terminal: a status line every N cells')
+    p.add_argument('--status-every', type=int_range(1), metavar='N', help='without a terminal: a status line every N cells')
 
 
 def run(args) -> int:
@@ -32,11 +36,11 @@ def run(args) -> int:
     from .core.sweep.engine import make_engine
     from .core.sweep.run import dry_run, run_study
     if args.workers is not None and args.workers < 1:
-        raise st.StudyError('workers', f'must be >= 1 (got {args.workers})')
+        raise st.StudyError('--workers', f'must be >= 1 (got {args.workers})')
     if args.status_every is not None and args.status_every < 1:
-        raise st.StudyError('status-every', f'must be >= 1 (got {args.status_every})')
+        raise st.StudyError('--status-every', f'must be >= 1 (got {args.status_every})')
     if args.workers is not None and args.scheduler:
-        raise st.StudyError('workers', 'give --workers (local processes) or --scheduler (a Dask cluster), not both')
+        raise st.StudyError('--workers', 'give --workers (local processes) or --scheduler (a Dask cluster), not both')
     import time
     t0 = time.perf_counter()
     study = st.load(args.study)
@@ -47,7 +51,7 @@ def run(args) -> int:
     if args.dry_run:
         workers = args.workers
         if args.scheduler:
-            eng = make_engine(scheduler=args.scheduler)
+            eng = make_engine(scheduler=args.scheduler, connect_timeout=args.connect_timeout)
             try:
                 eng.start()
                 workers = eng.workers
@@ -66,8 +70,8 @@ def run(args) -> int:
         print(line)
         return 0
     if not args.out:
-        raise st.StudyError('out', 'give the results folder: --out DIR')
-    engine = make_engine(args.workers, args.scheduler, study.target.warm_up)
+        raise st.StudyError('--out', 'give the results folder: --out DIR')
+    engine = make_engine(args.workers, args.scheduler, study.target.warm_up, args.connect_timeout)
     try:
         s = run_study(study, args.out, engine, progress=not args.no_progress, retry_failed=args.retry_failed,
                       status_every=args.status_every)

@@ -68,7 +68,7 @@ def test_local_run_resume_and_values(tmp_path):
     changed = dict(TRAIN, params={'duration': 3.0})
     with pytest.raises(st.StudyError) as e:
         run_study(st.parse(changed, 'test'), out, LocalEngine(1), progress=False)
-    assert "study field 'out'" in str(e.value) and 'changed: params' in str(e.value) and '\n' not in str(e.value)
+    assert 'argument --out:' in str(e.value) and 'changed: params' in str(e.value) and '\n' not in str(e.value)
 
 
 def test_local_pool_and_dask_localcluster_give_identical_results(tmp_path):

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 
 from .report import ANALYZERS, Analyzer, Options, build_report, to_json, to_markdown  # noqa: F401
+from ..core.cliargs import non_negative, positive
 
 # modules that register per-plant analyzers on import (missing ones are ignored)
 ANALYZER_MODULES = ['admt_ros.analysis.nonlinear']
@@ -40,16 +41,16 @@ def add_arguments(p):
                    help='acceleration topics for Sperling (default: all Imu / named channels)')
     p.add_argument('--sperling-method', choices=['spectral', 'psd'], default='spectral',
                    help='Sperling form: spectral (Eq. 1 on the FFT, default) or psd (Eq. 2 on the Welch PSD)')
-    p.add_argument('--window', type=float, default=5.0, metavar='S',
+    p.add_argument('--window', type=non_negative('s'), default=5.0, metavar='S',
                    help='Sperling window length in s (0: whole record only; default 5)')
     p.add_argument('--band', type=float, nargs=2, default=(0.5, 30.0), metavar=('LO', 'HI'),
                    help='Sperling frequency band in Hz (default 0.5 30)')
     p.add_argument('--start', type=float, default=None, metavar='S',
                    help='ignore messages stamped before S seconds (e.g. a start-up transient)')
     p.add_argument('--end', type=float, default=None, metavar='S', help='ignore messages stamped after S seconds')
-    p.add_argument('--settle-tol', type=float, default=1e-3, metavar='TOL',
+    p.add_argument('--settle-tol', type=positive(), default=1e-3, metavar='TOL',
                    help='settling band in the signal\'s SI unit (m or rad; default 1e-3, as reproduce)')
-    p.add_argument('--settle-rel', type=float, default=0.0, metavar='F',
+    p.add_argument('--settle-rel', type=non_negative(), default=0.0, metavar='F',
                    help='settling band as a fraction of the reference span instead (e.g. 0.02)')
     p.add_argument('--max-gap', type=float, default=0.05, metavar='F',
                    help='refuse to resample/interpolate a stream missing more than this fraction of its samples '

@@ -9,6 +9,7 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
+from ..core.cliargs import non_negative
 
 PLANES = {'xz': (0, 2), 'xy': (0, 1), 'yz': (1, 2)}
 
@@ -144,7 +145,7 @@ def draw_scenario(name: str, times, png: str, plane: str | None = None) -> str:
 
 def add_arguments(p):
     p.add_argument('scenario', help='scenario name (config/scenarios/) or path')
-    p.add_argument('--times', nargs='+', type=float, default=[0.0], help='simulated times to draw [s]')
+    p.add_argument('--times', nargs='+', type=non_negative('s'), default=[0.0], help='simulated times to draw [s]')
     p.add_argument('--png', required=True, help='output PNG path')
     p.add_argument('--plane', choices=tuple(PLANES), help='projection plane (default: the widest)')
 

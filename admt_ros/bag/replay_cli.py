@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import re
+from ..core.cliargs import int_range, non_negative, positive
 
 # ROS 2 topic names: alphanumerics, '_', '/', '~' and '{}' substitutions (rcl's validation)
 _TOPIC = re.compile(r'^[~/A-Za-z_{][A-Za-z0-9_/{}~]*$')
@@ -23,16 +24,16 @@ def check_topic(option: str, name: str) -> str:
 
 def add_arguments(p):
     p.add_argument('bag', help='bag directory or .mcap file')
-    p.add_argument('--rate', type=float, default=1.0, help='speed factor (default 1)')
+    p.add_argument('--rate', type=positive(), default=1.0, help='speed factor (default 1)')
     p.add_argument('--fast', action='store_true', help='as fast as possible, in log-time order')
     p.add_argument('--clock', action='store_true', help='publish /clock from the recorded sim time')
     p.add_argument('--topic', action='append', default=[], help='play only these topics (repeatable)')
     p.add_argument('--remap', action='append', default=[], metavar='FROM:=TO', help='remap a topic')
     p.add_argument('--loop', action='store_true', help='start again at the end of the bag')
-    p.add_argument('--start-offset', type=float, default=0.0, metavar='S', help='skip the first S seconds of the bag')
+    p.add_argument('--start-offset', type=non_negative('s'), default=0.0, metavar='S', help='skip the first S seconds of the bag')
     p.add_argument('--start-paused', action='store_true',
                    help='start paused; resume with the ~/resume service or step with ~/step')
-    p.add_argument('--wait-for-subscribers', type=int, default=0, metavar='N',
+    p.add_argument('--wait-for-subscribers', type=int_range(0), default=0, metavar='N',
                    help='wait until every played topic has N subscribers (default 0: start at once)')
     p.add_argument('--step-topic', default='', help='wait for an acknowledgement after each message here')
     p.add_argument('--ack-topic', default='', help='topic whose header stamp acknowledges --step-topic')

@@ -31,7 +31,9 @@ class ParameterError(ValueError):
 
     def __init__(self, name: str, message: str):
         self.name = name
-        super().__init__(f"parameter '{name}': {message}")
+        # a command-line flag ('--out') or positional ('SCENARIO') is named as argparse names it
+        super().__init__(f'argument {name}: {message}' if name.startswith('--') or name.isupper()
+                         else f"parameter '{name}': {message}")
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ import numpy as np
 from ..core import scenario as scn
 from ..core.progress import progress_bar
 from ..core.sim import run as run_loop
+from ..core.cliargs import positive
 
 CASES = ('point_to_point', 'disturbance', 'circle')
 CONTROLLERS = ('smbsc', 'fl')
@@ -189,8 +190,8 @@ def plots(results, outdir):
 def add_arguments(p):
     p.add_argument('--json', metavar='PATH', help='write the results as JSON ({"cases": [...]})')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots (states, end-effector path, inputs)')
-    p.add_argument('--duration', type=float, help='override the scenario duration [s]')
-    p.add_argument('--dt', type=float, help='override the control period [s]')
+    p.add_argument('--duration', type=positive('s'), help='override the scenario duration [s]')
+    p.add_argument('--dt', type=positive('s'), help='override the control period [s]')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
     p.add_argument('--engine', choices=('auto', 'python', 'compiled'), default='auto',
                    help='batch loop: the compiled closed loop (auto, compiled) or core.sim.simulate (python)')

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.jsonout import json_default
+from ..core.cliargs import int_range
 
 PAPER = {
     'clearance': {'impacts': 207, 'follower_max_accel_rad_s2': 2.053e5, 'max_contact_force_n': 9988.0},
@@ -30,11 +31,11 @@ def add_arguments(p):
     p.add_argument('--json', metavar='PATH', help='write the results as JSON')
     p.add_argument('--plots', metavar='DIR', help='write Figs. 9-24 as PNG into DIR')
     p.add_argument('--quick', action='store_true', help='coarser sweeps (fewer values and cycles)')
-    p.add_argument('--workers', type=int, default=0, help='processes for the sweeps (0: all cores)')
+    p.add_argument('--workers', type=int_range(0), default=0, help='processes for the sweeps (0: all cores)')
     p.add_argument('--scheduler', metavar='ADDRESS',
                    help='run the sweeps (Figs. 17, 22-24, the ensemble) on a Dask cluster (tcp://host:port)')
     p.add_argument('--no-progress', action='store_true', help='no progress bars')
-    p.add_argument('--ensemble', type=int, default=8,
+    p.add_argument('--ensemble', type=int_range(1), default=8,
                    help='runs with perturbed integrator tolerances for the chaos spread (0: off)')
 
 

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.jsonout import json_default
+from ..core.cliargs import int_range, positive
 
 VEHICLES = ('passenger', 'freight')
 PAPER_FREIGHT_DERAILMENT_SPEED = 35.0       # m/s, section 4: "with an increase in speed higher than 35 m/s"
@@ -46,11 +47,11 @@ def add_arguments(p):
     p.add_argument('--json', metavar='PATH', help='write the results as JSON')
     p.add_argument('--plots', metavar='DIR', help='write PNG figures')
     p.add_argument('--vehicles', nargs='+', default=list(VEHICLES), choices=VEHICLES, help='vehicles to analyse (default both)')
-    p.add_argument('--duration', type=float, default=20.0, help='evaluated record of a Y/Q cell after the lead-in [s]')
-    p.add_argument('--bifurcation-duration', type=float, default=6.0, help='run per speed of the bifurcation diagram [s]')
-    p.add_argument('--seed', type=int, default=0, help='track irregularity seed')
+    p.add_argument('--duration', type=positive('s'), default=20.0, help='evaluated record of a Y/Q cell after the lead-in [s]')
+    p.add_argument('--bifurcation-duration', type=positive('s'), default=6.0, help='run per speed of the bifurcation diagram [s]')
+    p.add_argument('--seed', type=int_range(0), default=0, help='track irregularity seed')
     p.add_argument('--quick', action='store_true', help='a few speeds per part, short records')
-    p.add_argument('--workers', type=int, default=0, help='local processes for the Y/Q cells (default: all cores)')
+    p.add_argument('--workers', type=int_range(0), default=0, help='local processes for the Y/Q cells (default: all cores)')
     p.add_argument('--scheduler', metavar='ADDRESS', help='run the Y/Q cells on a Dask cluster (tcp://host:port)')
     p.add_argument('--convergence', action='store_true',
                    help='also the sub-step convergence table of the nonlinear runs (docs/train.md)')

@@ -22,6 +22,7 @@ import numpy as np
 from ..core import scenario as scn
 from ..core.params import ParameterError
 from ..core.sim import simulate
+from ..core.cliargs import int_range, positive
 
 CONTROLLERS = ('fuzzy', 'smbsc', 'fl')
 DISTURBANCE = {'disturbance': 'pulse', 'disturbance_force': [0.0, -40.0, 0.0], 'disturbance_moment': 2.0,
@@ -253,9 +254,9 @@ def plots(results, outdir):
 def add_arguments(p):
     p.add_argument('--json', metavar='PATH', help='write the results as JSON ({"runs": [...]})')
     p.add_argument('--plots', metavar='DIR', help='write PNG plots (Figs. 5-6 analogues, error comparison)')
-    p.add_argument('--duration', type=float, help='override the scenario duration [s]')
-    p.add_argument('--dt', type=float, help='override the control period [s]')
-    p.add_argument('--workers', type=int, default=2, help='parallel local processes (default 2)')
+    p.add_argument('--duration', type=positive('s'), help='override the scenario duration [s]')
+    p.add_argument('--dt', type=positive('s'), help='override the control period [s]')
+    p.add_argument('--workers', type=int_range(1), default=2, help='parallel local processes (default 2)')
     p.add_argument('--scheduler', metavar='ADDRESS', help='run on a Dask cluster (tcp://host:port)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar')
 

@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from ..core.cliargs import int_range, positive
 
 # The paper's reported values (text of section 4; they are vertical ride comfort: the
 # verbal labels quoted with them are Table 2's): {train: {class: {speed: value}}}
@@ -38,11 +39,11 @@ def add_arguments(p):
     p.add_argument('--trains', nargs='+', default=['passenger', 'freight'], choices=['passenger', 'freight'],
                    help='vehicles to run (default both)')
     p.add_argument('--classes', nargs='+', type=int, default=CLASSES, help='FRA classes (default 1 4 5 6)')
-    p.add_argument('--passenger-speeds', nargs='+', type=float, help='m/s (default 10 20 ... 100)')
-    p.add_argument('--freight-speeds', nargs='+', type=float, help='m/s (default 5 10 ... 30)')
-    p.add_argument('--duration', type=float, default=40.0, help='evaluated record per cell after the lead-in [s]')
-    p.add_argument('--dt', type=float, default=0.002, help='sample period [s] (500 Hz)')
-    p.add_argument('--seed', type=int, default=0, help='track irregularity seed (same track for every cell)')
+    p.add_argument('--passenger-speeds', nargs='+', type=positive('m/s'), help='m/s (default 10 20 ... 100)')
+    p.add_argument('--freight-speeds', nargs='+', type=positive('m/s'), help='m/s (default 5 10 ... 30)')
+    p.add_argument('--duration', type=positive('s'), default=40.0, help='evaluated record per cell after the lead-in [s]')
+    p.add_argument('--dt', type=positive('s'), default=0.002, help='sample period [s] (500 Hz)')
+    p.add_argument('--seed', type=int_range(0), default=0, help='track irregularity seed (same track for every cell)')
     p.add_argument('--band', type=float, nargs=2, default=[1.524, 304.8], metavar=('MIN', 'MAX'),
                    help='irregularity wavelength band [m] (default the FRA 1.524-304.8 m)')
     p.add_argument('--method', default='spectral', choices=['spectral', 'psd'], help='Sperling form (Eq. 1 or Eq. 2)')
@@ -51,7 +52,7 @@ def add_arguments(p):
     p.add_argument('--quick', action='store_true', help='coarse grid (3 speeds per train) and 15 s records')
     p.add_argument('--wheelset-model', default='track_following', choices=['track_following', 'creep'],
                    help='wheelsets tied to the rails (default) or on wheel-rail creep (docs/train.md section 9)')
-    p.add_argument('--workers', type=int, default=0, help='local processes (default: all cores)')
+    p.add_argument('--workers', type=int_range(0), default=0, help='local processes (default: all cores)')
     p.add_argument('--scheduler', metavar='ADDRESS', help='run the grid on a Dask cluster (tcp://host:port)')
     p.add_argument('--no-progress', action='store_true',
                    help='no progress (a bar on a terminal, otherwise a status line every few cells)')

@@ -22,6 +22,7 @@ from ..core.jsonout import json_default
 from ..core.params import ParameterError
 from . import freudenstein as fr
 from . import hcm
+from ..core.cliargs import int_range, positive
 
 PLANT_NODE = 'fourbar_plant'
 # parameter names of admt_ros/models/fourbar.py (FourBarPlant)
@@ -40,11 +41,11 @@ def add_arguments(parser):
     p.add_argument('--angles', nargs='+', metavar='PSI:PHI',
                    help='precision points as input:output angle pairs in degrees '
                         '(default: Table 1, 100:38.5 123:61 141:77 158:90.5 188:108)')
-    p.add_argument('--multistart', type=int, default=0, metavar='N',
+    p.add_argument('--multistart', type=int_range(0), default=0, metavar='N',
                    help='also run N random-start HCM paths and list every distinct real solution')
     p.add_argument('--seed', type=int, default=0, help='seed of the multi-start (default 0)')
     p.add_argument('--dt', type=float, default=1e-4, help='homotopy step (paper: 1e-4)')
-    p.add_argument('--multistart-dt', type=float, default=1e-3, help='homotopy step of the multi-start paths')
+    p.add_argument('--multistart-dt', type=positive(), default=1e-3, help='homotopy step of the multi-start paths')
     p.add_argument('--x0', type=float, nargs='+', help='initial guess (paper: 1 1 1 1 1)')
     p.add_argument('--aux', metavar='G1,G2,...',
                    help="auxiliary functions G_i, comma separated (write --aux=..., they start with '-'), "
@@ -54,7 +55,7 @@ def add_arguments(parser):
                    help='number of complex gamma paths exp(i pi (j+1/2)/K) (default %(default)s)')
     p.add_argument('--real', action='store_true',
                    help="the paper's real homotopy H = t F + (1 - t) G (gamma = 1, one path)")
-    p.add_argument('--tol', type=float, default=1e-10, help='|F| accepted at t = 1 (default 1e-10)')
+    p.add_argument('--tol', type=positive(), default=1e-10, help='|F| accepted at t = 1 (default 1e-10)')
     p.add_argument('--json', metavar='PATH', help='write the solutions as JSON')
     p.add_argument('--plots', metavar='DIR',
                    help='write synth_<n>pp.png per problem: the linkage at each precision point and the '
@@ -64,7 +65,7 @@ def add_arguments(parser):
     p.add_argument('--scenario-out', metavar='PATH',
                    help='write a scenario YAML of the selected linkage (last problem) that `admt-ros run PATH` '
                         'runs: the plant alone, its crank sweeping the precision input range')
-    p.add_argument('--ground-length', type=float, default=0.08,
+    p.add_argument('--ground-length', type=positive('m'), default=0.08,
                    help='ground link l1 in m for --plant-config / --scenario-out (default 0.08, the dynamics '
                         'paper\'s)')
     p.add_argument('--quiet', action='store_true', help='print only the one-line summaries')

@@ -205,23 +205,24 @@ class DaskEngine:
         try:
             from distributed import Client
         except ImportError:
-            raise StudyError('scheduler', 'needs the dask distributed package (pip install -r requirements.txt)') from None
+            raise StudyError('--scheduler', 'needs the dask distributed package (pip install -r requirements.txt)') from None
         try:
             self.client = Client(self.cluster if self.cluster is not None else self.address,
                                  timeout=self.connect_timeout, set_as_default=False)
         except (OSError, TimeoutError) as exc:
-            raise StudyError('scheduler', f'cannot connect to {self.address} ({type(exc).__name__}: '
-                             f'{str(exc).splitlines()[0] if str(exc) else "no answer"}); start one with '
-                             f'`dask scheduler` and `dask worker {self.address}`') from None
+            raise StudyError('--scheduler', f'cannot connect to {self.address} within {self.connect_timeout:g} s '
+                             f'({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else "no answer"}); '
+                             f'start one with `dask scheduler` and `dask worker {self.address}`, or allow longer '
+                             f'with --connect-timeout S') from None
         try:
             self.client.wait_for_workers(1, timeout=self.wait_for_workers_s)
         except TimeoutError:
-            raise StudyError('scheduler', f'{self.address}: no worker joined within {self.wait_for_workers_s:g} s '
+            raise StudyError('--scheduler', f'{self.address}: no worker joined within {self.wait_for_workers_s:g} s '
                              f'(start `dask worker {self.address}` on each machine)') from None
         try:
             info = self.client.run(worker_init, self.warm_up)
         except (ImportError, ModuleNotFoundError) as exc:
-            raise StudyError('scheduler', f'a worker cannot import {exc.name or "admt_ros"}: install admt_ros '
+            raise StudyError('--scheduler', f'a worker cannot import {exc.name or "admt_ros"}: install admt_ros '
                              f'(pip install -e .) on every worker machine') from None
         self.worker_info = list(info.values())
         self.workers = len(self.worker_info)
@@ -282,13 +283,30 @@ class DaskEngine:
         self.close()
 
 
-def make_engine(workers: int | None = None, scheduler: str | None = None, warm_up: str | None = None):
-    """The engine the command line asks for: Dask when a scheduler address is given."""
+CONNECT_TIMEOUT_S = 5.0     # an unreachable --scheduler fails after this (a reachable one answers in ms)
+
+
+def connect_timeout_default() -> float:
+    """``$ADMT_DASK_CONNECT_TIMEOUT`` [s] if set to a number > 0, else CONNECT_TIMEOUT_S."""
+    import os
+    try:
+        v = float(os.environ.get('ADMT_DASK_CONNECT_TIMEOUT', ''))
+    except ValueError:
+        return CONNECT_TIMEOUT_S
+    return v if v > 0 else CONNECT_TIMEOUT_S
+
+
+def make_engine(workers: int | None = None, scheduler: str | None = None, warm_up: str | None = None,
+                connect_timeout: float | None = None):
+    """The engine the command line asks for: Dask when a scheduler address is given
+    (``connect_timeout`` [s]: give up on an unreachable scheduler; default
+    :func:`connect_timeout_default`)."""
     if scheduler:
         from .study import StudyError
         if not scheduler.startswith(('tcp://', 'tls://', 'inproc://', 'ws://', 'wss://', 'ucx://')):
-            raise StudyError('scheduler', f'must be an address like tcp://host:8786 (got {scheduler!r})')
-        return DaskEngine(address=scheduler, warm_up=warm_up)
+            raise StudyError('--scheduler', f'must be an address like tcp://host:8786 (got {scheduler!r})')
+        return DaskEngine(address=scheduler, warm_up=warm_up,
+                          connect_timeout=connect_timeout or connect_timeout_default())
     return LocalEngine(workers, warm_up=warm_up)
 
 

@@ -87,15 +87,15 @@ class ResultStore:
             try:
                 self.meta = json.loads(self.json_path.read_text())
             except ValueError:
-                raise StudyError('out', f'{self.json_path} is damaged (not JSON); use another --out or delete it') from None
+                raise StudyError('--out', f'{self.json_path} is damaged (not JSON); use another --out or delete it') from None
             old = self.meta.get('fingerprint')
             if old != fp:
                 changed = [k for k, v in self.study.fingerprint_parts().items()
                            if self.meta.get('fingerprint_parts', {}).get(k) != json.loads(json.dumps(v))]
-                raise StudyError('out', f'{self.dir} holds results of a different study (changed: '
+                raise StudyError('--out', f'{self.dir} holds results of a different study (changed: '
                                  f'{", ".join(changed) or "unknown"}); use another --out or delete the folder')
         elif self.csv_path.is_file():
-            raise StudyError('out', f'{self.csv_path} exists without study.json; use another --out or delete it')
+            raise StudyError('--out', f'{self.csv_path} exists without study.json; use another --out or delete it')
         if self.csv_path.is_file():
             self._load_rows(write)
         if write:
@@ -119,7 +119,7 @@ class ResultStore:
         if not rd:
             return
         if rd[0] != self.columns:
-            raise StudyError('out', f'{self.csv_path}: columns differ from this study\'s; use another --out or delete it')
+            raise StudyError('--out', f'{self.csv_path}: columns differ from this study\'s; use another --out or delete it')
         for r in rd[1:]:
             if len(r) != len(self.columns):
                 self.log(f'sweep: {self.csv_path}: ignored a row with {len(r)} fields (expected {len(self.columns)})')

@@ -61,7 +61,9 @@ class StudyError(ParameterError):
     """A refused study file or option; ``str()`` is one line naming the field."""
 
     def __init__(self, field_name: str, message: str):
-        ValueError.__init__(self, f"study field '{field_name}': {message}")
+        # command-line arguments (--out, STUDY) are named as argparse names them
+        ValueError.__init__(self, f'argument {field_name}: {message}' if field_name.startswith('--') or
+                            field_name.isupper() else f"study field '{field_name}': {message}")
         self.name = field_name
 
 
@@ -364,7 +366,13 @@ def load(path: str | Path) -> Study:
     try:
         p = resolve_config(path, 'studies')
     except ParameterError:
-        raise StudyError('study', f'file not found: {path}') from None
+        import difflib
+        from ..scenario import config_dir
+        names = sorted(q.stem for q in (config_dir() / 'studies').glob('*.yaml'))
+        close = difflib.get_close_matches(Path(str(path)).stem, names, n=3, cutoff=0.4)
+        hint = f'closest: {", ".join(close)}; ' if close else ''
+        raise StudyError('STUDY', f'no study file {str(path)!r} ({hint}shipped studies: {", ".join(names)}; '
+                         'or give a path to a study YAML)') from None
     try:
         data = yaml.safe_load(p.read_text())
     except yaml.YAMLError as exc:
