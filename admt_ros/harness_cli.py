@@ -51,6 +51,57 @@ def summarize(s, args, res) -> dict:
     return summary
 
 
+def _g(v, unit='', sig=4) -> str:
+    from .analysis.fmt import num
+    return 'n/a' if v is None else num(v, sig) + (f' {unit}' if unit else '')
+
+
+def human_summary(s, summary: dict, sig) -> list[str]:
+    """A few lines a person reads: what ran, the key metric, the batch difference, the
+    real-time figures and every fault count that is not zero (the full record: --json)."""
+    ctrl = f' + {s.controller.kind}' if s.controller else ' (no controller)'
+    ref = f', reference {s.reference.kind}' if s.reference else ''
+    out = [f"ran {s.name}: {s.plant.kind}{ctrl}{ref}; {summary['time_mode']}, nodes {summary['mode']}; "
+           f"{_g(summary['sim_time_s'], 's')} simulated ({summary['samples']} samples) in "
+           f"{_g(summary['wall_time_s'], 's', 3)} wall (start-up {_g(summary['startup_s'], 's', 3)})"]
+    n = len(sig)
+    for rname, r in (sig.ref_task or {}).items():       # task-space tracking (the papers' figure)
+        name = rname.removesuffix('_reference')
+        y = (sig.outputs or {}).get(name)
+        if y is not None and n and np.shape(y) == np.shape(r):
+            e2 = np.nansum((np.asarray(y) - np.asarray(r)) ** 2, axis=1)
+            out.append(f'tracking {name}: mean |e|^2 = {_g(float(np.nanmean(e2)))}, '
+                       f'max |e| = {_g(float(np.sqrt(np.nanmax(e2))))} (SI units of {name})')
+    mse = summary.get('joint_mse')
+    if mse:
+        k = int(np.nanargmax(mse))
+        names = list(sig.joint_names) or [str(i) for i in range(len(mse))]
+        out.append(f'tracking joints: MSE per joint {", ".join(f"{a}={_g(v, sig=3)}" for a, v in zip(names, mse))} '
+                   f'(largest: {names[k]})')
+    d = summary.get('max_abs_diff_vs_batch')
+    if d is not None:
+        same = 'the graph and the batch path agree' if d['q'] <= 1e-9 else 'the graph and the batch path differ'
+        out.append(f"batch path: max |q_graph - q_batch| = {_g(d['q'])}, max |u_graph - u_batch| = {_g(d['u'])} "
+                   f'({same}{"; lockstep should give 0" if d["q"] > 1e-9 and summary["time_mode"] == "lockstep" else ""})')
+    rt = f"real time: {_g(summary['steps_per_s'], 'steps/s', 3)}, real-time factor {_g(summary['real_time_factor'], sig=3)}"
+    if summary['time_mode'] == 'realtime':
+        rt += (f"; late steps {summary['late_steps']} ({summary['late_steps_after_grace']} after the start-up grace), "
+               f"max lateness {_g(summary['max_lateness_s'], 's', 3)}, held commands {summary['held_commands']}")
+    out.append(rt)
+    faults = {k: summary.get(k) for k in ('rejected_commands', 'foreign_commands', 'stale_commands')}
+    if summary['time_mode'] != 'realtime':
+        faults.update(late_steps=summary.get('late_steps'), held_commands=summary.get('held_commands'))
+    bad = {k: v for k, v in faults.items() if v}
+    if bad:
+        out.append('faults: ' + ', '.join(f'{k.replace("_", " ")} {v}' for k, v in bad.items()))
+    if summary.get('plant_error'):
+        out.append(f"plant stopped: {summary['plant_error']}")
+    rcs = {k: v for k, v in (summary.get('returncodes') or {}).items() if v}
+    if rcs:
+        out.append('nodes that exited non-zero: ' + ', '.join(f'{k} ({v})' for k, v in rcs.items()))
+    return out
+
+
 def run(args) -> int:
     from .core import scenario as scn
     from .harness import GraphConflict, run_scenario
@@ -84,9 +135,8 @@ def run(args) -> int:
         m = min(len(b), n)
         summary['max_abs_diff_vs_batch'] = {'q': float(np.max(np.abs(sig.q[:m] - b.q[:m]))),
                                             'u': float(np.nanmax(np.abs(sig.u[:m] - b.u[:m]))) if sig.u.size else 0.0}
-    for k, v in summary.items():
-        if k not in ('topics', 'lost'):
-            print(f'{k}: {v}')
+    for line in human_summary(s, summary, sig):
+        print(line)
     src = f'read from the bag {args.record}' if args.record else 'collected'
     print(f'messages per topic ({src}):')
     for t, c in sorted(res.received.items()):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .report import ANALYZERS, Analyzer, Options, build_report, to_json, to_markdown  # noqa: F401
+from .report import ANALYZERS, Analyzer, Options, build_report, summary_lines, to_json, to_markdown  # noqa: F401
 from ..core.cliargs import non_negative, positive
 
 # modules that register per-plant analyzers on import (missing ones are ignored)
@@ -55,7 +55,7 @@ def add_arguments(p):
     p.add_argument('--max-gap', type=float, default=0.05, metavar='F',
                    help='refuse to resample/interpolate a stream missing more than this fraction of its samples '
                         '(default 0.05)')
-    p.add_argument('--quiet', action='store_true', help='print only the summary lines')
+    p.add_argument('--quiet', action='store_true', help='print only the summary tables (not the list of files written)')
 
 
 def analyze(bag, opt: Options | None = None, topics=None, t_start=None, t_end=None):
@@ -76,7 +76,6 @@ def run(args) -> int:
     from ..bag.writer import BagError
     from ..core.params import ParameterError
     from .definitions import Settling
-    from .fmt import num
     try:
         if not 0 <= args.max_gap < 1:
             raise ParameterError('max-gap', f'must be a fraction 0 <= F < 1 (got {args.max_gap!r})')
@@ -93,32 +92,27 @@ def run(args) -> int:
         return 1
     for p in rep['problems']:
         print(f'admt-ros analyze: warning: {p}', file=sys.stderr)
+    written = []
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(to_json(rep))
+        written.append(f'JSON report {args.json}')
     if args.markdown:
         Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
         Path(args.markdown).write_text(to_markdown(rep))
+        written.append(f'Markdown report {args.markdown}')
     if args.plots:
         from .plots import make_plots
         notes: list = []
         files = make_plots(store, rep, args.plots, opt, notes)
         for n in notes:
             print(f'admt-ros analyze: note: {n}', file=sys.stderr)
-        if not args.quiet:
-            print(f'{len(files)} plots in {args.plots}')
+        written.append(f'{len(files)} plots in {args.plots}')
+    for line in summary_lines(rep):
+        print(line)
     if not args.quiet:
-        for e in rep['tracking']:
-            u = e.get('unit') or '?'
-            print(f'tracking {e["topic"]} [{e["signal"]}, {u}]: mse={num(e["mse"])} {u}^2 rms={num(e["rms"])} '
-                  f'max_abs={num(e["max_abs"])} settling={num(e["settling_time"])} s')
-        for e in rep['sperling']:
-            print(f'sperling {e["topic"]} {e["axis"]}: Wz quality={num(e["ride_quality"])} '
-                  f'({e["quality_label"]}), comfort={num(e["ride_comfort"])} ({e["comfort_label"]}), '
-                  f'{e["n_samples"]} samples')
-        for a in ANALYZERS:
-            if a.name in rep:
-                print(f'{a.name}: section written')
+        print('written: ' + '; '.join(written) if written else
+              'nothing written (the full report: --json PATH, --markdown PATH; plots: --plots DIR)')
     nothing = not (rep['tracking'] or rep['sperling'] or rep['effort'] or
                    any(a.name in rep for a in ANALYZERS))
     if nothing:

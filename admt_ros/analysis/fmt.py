@@ -52,6 +52,16 @@ def table(header, rows, sig: int = 4) -> list[str]:
     return out
 
 
+def text_table(header, rows, sig: int = 4, indent: str = '  ') -> list[str]:
+    """Plain-text lines of a table for the terminal: columns aligned, numbers to ``sig`` figures."""
+    cells = [[str(h) for h in header]] + [[num(v, sig) if isinstance(v, (int, float)) and not isinstance(v, bool)
+                                           else str(v) for v in r] for r in rows]
+    w = [max(len(r[i]) for r in cells) for i in range(len(header))]
+    out = [indent + '  '.join(c.ljust(w[i]) for i, c in enumerate(r)).rstrip() for r in cells]
+    out.insert(1, indent + '  '.join('-' * x for x in w))
+    return out
+
+
 def round_floats(o, sig: int = 6):
     if isinstance(o, dict):
         return {k: round_floats(v, sig) for k, v in o.items()}

@@ -30,7 +30,7 @@ import numpy as np
 
 from . import sperling as sp
 from .definitions import DEFAULT_SETTLING, Settling
-from .fmt import num, table
+from .fmt import num, table, text_table
 from .tracking import IMU, JOINT_STATE, Series, SeriesStore, effort_metrics, gap_stats, tracking_metrics, \
     tracking_pairs
 
@@ -44,6 +44,7 @@ class Analyzer:
 
 ANALYZERS: list[Analyzer] = []
 SECTION_MARKDOWN: dict = {}            # analyzer name -> func(section) -> [Markdown lines] (default: generic tables)
+SECTION_SUMMARY: dict = {}             # analyzer name -> func(section) -> [(quantity, value)] (default: its scalars)
 
 
 def register(name: str, pattern: str):
@@ -255,6 +256,58 @@ def to_markdown(rep: dict) -> str:
     return '\n'.join(lines)
 
 
+# unit of a scalar from its key's suffix (the report's names carry their SI unit)
+_SUFFIX_UNITS = (('_rad_s2', 'rad/s²'), ('_nm', 'N·m'), ('_n', 'N'), ('_m', 'm'), ('_hz', 'Hz'), ('_s', 's'))
+
+
+def _quantity(key: str) -> str:
+    for suf, u in _SUFFIX_UNITS:
+        if key.endswith(suf):
+            return f'{key[:-len(suf)].replace("_", " ")} [{u}]'
+    return key.replace('_', ' ')
+
+
+def section_scalars(sec) -> list[tuple]:
+    """(quantity, value) rows of an analyzer's section: its scalars and flat mappings;
+    lists are given as their length (the full lists are in --json / --markdown)."""
+    if not isinstance(sec, dict):
+        return [('value', sec)]
+    rows = []
+    for k, v in sec.items():
+        if isinstance(v, dict) and all(not isinstance(x, (dict, list)) for x in v.values()):
+            rows += [(f'{_quantity(k)}: {kk}', vv) for kk, vv in v.items()]
+        elif isinstance(v, list):
+            rows.append((f'{_quantity(k)} (entries)', len(v)))
+        elif v is not None and not isinstance(v, dict):
+            rows.append((_quantity(k), v))
+    return rows
+
+
+def summary_lines(rep: dict) -> list[str]:
+    """What the analysis found, for the terminal: one table per section (tracking, effort,
+    Sperling and every analyzer's section), numbers to 4 significant figures."""
+    out = []
+    if rep.get('tracking'):
+        out += ['tracking (MSE in the unit squared; RMS, max abs in the unit):']
+        out += text_table(['topic', 'signal', 'unit', 'MSE', 'RMS', 'max abs', 'settling [s]', 'samples'],
+                          [(e['topic'], e['signal'], e.get('unit') or '?', e['mse'], e['rms'], e['max_abs'],
+                            e['settling_time'], e['n_samples']) for e in rep['tracking']])
+    if rep.get('effort'):
+        out += ['effort (in the input\'s unit, N or N·m):']
+        out += text_table(['topic', 'signal', 'RMS', 'peak', 'total variation'],
+                          [(e['topic'], e['signal'], e['rms'], e['peak'], e['total_variation']) for e in rep['effort']])
+    if rep.get('sperling'):
+        out += ['sperling (ride index Wz):']
+        out += text_table(['topic', 'axis', 'fs [Hz]', 'samples', 'quality Wz', 'label', 'comfort Wz', 'label'],
+                          [(e['topic'], e['axis'], e['fs'], e['n_samples'], e['ride_quality'], e['quality_label'],
+                            e['ride_comfort'], e['comfort_label']) for e in rep['sperling']])
+    for a in ANALYZERS:
+        if a.name in rep:
+            rows = SECTION_SUMMARY.get(a.name, section_scalars)(rep[a.name])
+            out += [f'{a.name}:'] + (text_table(['quantity', 'value'], rows) if rows else ['  (empty section)'])
+    return out
+
+
 def _section_markdown(sec) -> list[str]:
     """An analyzer's section: scalars as a quantity/value table, lists of dicts as tables."""
     if not isinstance(sec, dict):
@@ -275,5 +328,5 @@ def _section_markdown(sec) -> list[str]:
     return out
 
 
-__all__ = ['ANALYZERS', 'Analyzer', 'Options', 'Series', 'build_report', 'register', 'to_json',
+__all__ = ['ANALYZERS', 'Analyzer', 'Options', 'Series', 'build_report', 'register', 'summary_lines', 'to_json',
            'to_markdown']

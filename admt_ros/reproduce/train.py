@@ -248,7 +248,12 @@ def markdown(cells, comp) -> str:
                            ('vertical_ride_quality', 'vertical ride quality'),
                            ('lateral_ride_comfort', 'lateral ride comfort'),
                            ('lateral_ride_quality', 'lateral ride quality')):
-            lines.append(f'\n**{tr}: {title} Wz** (worst floor position; paper in brackets)\n')
+            has_paper = key == 'vertical_ride_comfort' and any(
+                PAPER.get(tr, {}).get(c, {}).get(v) is not None for c in classes for v in speeds)
+            note = ('paper in brackets' if has_paper else
+                    'the paper reports values for vertical ride comfort only' if key != 'vertical_ride_comfort'
+                    else 'the paper reports none of these cells')
+            lines.append(f'\n**{tr}: {title} Wz** (worst floor position; {note})\n')
             lines.append('| v [m/s] | ' + ' | '.join(f'class {c}' for c in classes) + ' |')
             lines.append('|---|' + '---|' * len(classes))
             for v in speeds:
