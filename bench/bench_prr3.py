@@ -1,8 +1,10 @@
 """Benchmarks of the 3PRR plant and the Mamdani fuzzy controller (prints one JSON object).
 
-* one fuzzy evaluation for the three sliders (MamdaniFuzzy.compute) beside scikit-fuzzy's
-  ControlSystemSimulation on the same inputs (three computes, one per joint), same
-  sets/rules/universe, in this process; ratio (goal >= 50x);
+* one fuzzy evaluation for the three sliders (MamdaniFuzzy.compute) with the compiled engine
+  (the default) and the numpy reference, beside scikit-fuzzy's ControlSystemSimulation and
+  simpful's Mamdani inference on the same inputs (three evaluations, one per joint), same
+  sets/rules/universe, in this process, interleaved, best of N: µs per call (wall and CPU) and
+  the ratios (goal: scikit-fuzzy >= 2000x the compiled engine);
 * batch real-time factor of the 3PRR closed loop at 1 kHz (fuzzy, SMBSC, FL on the
   rehabilitation scenario), and the plant step alone.
 
@@ -28,22 +30,11 @@ def best_of(fn, n, repeat=5):
     return best
 
 
-def bench_fuzzy():
-    from admt_ros.control.fuzzy import RULES, SIG_IN, SIG_OUT, MamdaniFuzzy
-    from admt_ros.core.interfaces import RefSample
-    c = MamdaniFuzzy(3, e_gain=[100.0], de_gain=[1.0], u_gain=[1.0])
-    ref = RefSample(np.zeros(3), np.zeros(3), np.zeros(3))
-    e = np.array([0.0031, -0.0047, 0.0012])       # normalised 0.31, -0.47, 0.12
-    ed = np.array([0.21, 0.05, -0.33])
-    ours = best_of(lambda: c.compute(0.0, e, ed, ref), 2000)
-    u_ours = c.compute(0.0, e, ed, ref)
-    out = {'ours_us': ours * 1e6}
-    try:
-        import skfuzzy as fuzz
-        from skfuzzy import control as ctrl
-    except ImportError as exc:  # pragma: no cover
-        out['skfuzzy'] = f'unavailable: {exc}'
-        return out
+def _skfuzzy_sim():
+    import skfuzzy as fuzz
+    from skfuzzy import control as ctrl
+
+    from admt_ros.control.fuzzy import RULES, SIG_IN, SIG_OUT
     uni = np.linspace(-1.0, 1.0, 201)
     E = ctrl.Antecedent(uni, 'e')
     DE = ctrl.Antecedent(uni, 'de')
@@ -56,22 +47,90 @@ def bench_fuzzy():
     rules = [ctrl.Rule(E[str(i)] & DE[str(j)], U[str(RULES[i + 2, j + 2])]) for i in range(-2, 3) for j in range(-2, 3)]
     # cache=False: skfuzzy otherwise memoises repeated inputs and the loop would time a dict look-up
     sim = ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules), cache=False)
-    x1, x2 = 100.0 * e, 1.0 * ed
 
-    def sk():
-        res = np.empty(3)
-        for j in range(3):
+    def run(x1, x2):
+        res = np.empty(len(x1))
+        for j in range(len(x1)):
             sim.input['e'] = x1[j]
             sim.input['de'] = x2[j]
             sim.compute()
             res[j] = sim.output['u']
         return res
+    return run
+
+
+def _simpful_system():
+    import contextlib
+    import io
+
+    import simpful as sf
+
+    from admt_ros.control.fuzzy import RULES, SIG_IN, SIG_OUT
+    with contextlib.redirect_stdout(io.StringIO()):         # simpful prints a banner
+        FS = sf.FuzzySystem(show_banner=False, verbose=False)
+    name = {k: ('m' if k < 0 else 'p') + str(abs(k)) for k in range(-4, 5)}
+    for v in ('e', 'de'):
+        FS.add_linguistic_variable(v, sf.LinguisticVariable(
+            [sf.GaussianFuzzySet(c, SIG_IN, name[k]) for k, c in zip(range(-2, 3), np.linspace(-1, 1, 5))],
+            universe_of_discourse=[-1.0, 1.0]))
+    FS.add_linguistic_variable('u', sf.LinguisticVariable(
+        [sf.GaussianFuzzySet(c, SIG_OUT, name[k]) for k, c in zip(range(-4, 5), np.linspace(-1, 1, 9))],
+        universe_of_discourse=[-1.0, 1.0]))
+    FS.add_rules([f'IF (e IS {name[i]}) AND (de IS {name[j]}) THEN (u IS {name[int(RULES[i + 2, j + 2])]})'
+                  for i in range(-2, 3) for j in range(-2, 3)])
+
+    def run(x1, x2):
+        res = np.empty(len(x1))
+        for j in range(len(x1)):
+            FS.set_variable('e', float(x1[j]), verbose=False)
+            FS.set_variable('de', float(x2[j]), verbose=False)
+            res[j] = FS.Mamdani_inference(['u'], subdivisions=200, ignore_warnings=True)['u']
+        return res
+    return run
+
+
+def bench_fuzzy(rounds=5):
+    """One evaluation of the law for the three sliders, each engine timed in turn in every round
+    (interleaved), best of ``rounds``: wall and CPU µs per call, and the ratios to the compiled engine."""
+    from admt_ros.control.fuzzy import MamdaniFuzzy
+    from admt_ros.core.interfaces import RefSample
+    c = MamdaniFuzzy(3, e_gain=[100.0], de_gain=[1.0], u_gain=[1.0])
+    cn = MamdaniFuzzy(3, e_gain=[100.0], de_gain=[1.0], u_gain=[1.0], engine='numpy')
+    ref = RefSample(np.zeros(3), np.zeros(3), np.zeros(3))
+    e = np.array([0.0031, -0.0047, 0.0012])       # normalised 0.31, -0.47, 0.12
+    ed = np.array([0.21, 0.05, -0.33])
+    x1, x2 = 100.0 * e, 1.0 * ed
+    engines = {'compiled': (lambda: c.compute(0.0, e, ed, ref), 5000),
+               'numpy': (lambda: cn.compute(0.0, e, ed, ref), 500)}
+    out = {}
+    for name, make, n in (('skfuzzy', _skfuzzy_sim, 5), ('simpful', _simpful_system, 5)):
+        try:
+            run = make()
+        except ImportError as exc:  # pragma: no cover
+            out[name] = f'unavailable: {exc}'
+            continue
+        engines[name] = ((lambda run=run: run(x1, x2)), n)
+    u = {name: np.asarray(fn(), float) for name, (fn, _) in engines.items()}
+    wall = {k: np.inf for k in engines}
+    cpu = {k: np.inf for k in engines}
     with warnings.catch_warnings():
         warnings.simplefilter('ignore')
-        u_sk = sk()
-        t_sk = best_of(sk, 20, repeat=3)
-    out.update({'skfuzzy_us': t_sk * 1e6, 'speedup': t_sk / ours, 'goal_speedup': 50.0,
-                'max_abs_difference': float(np.max(np.abs(u_ours - u_sk)))})
+        for _ in range(rounds):
+            for name, (fn, n) in engines.items():
+                t, p = time.perf_counter(), time.process_time()
+                for _ in range(n):
+                    fn()
+                wall[name] = min(wall[name], (time.perf_counter() - t) / n)
+                cpu[name] = min(cpu[name], (time.process_time() - p) / n)
+    for name in engines:
+        out[name] = {'us_per_call': wall[name] * 1e6, 'cpu_us_per_call': cpu[name] * 1e6,
+                     'max_abs_difference_to_compiled': float(np.max(np.abs(u[name] - u['compiled'])))}
+    for name in engines:
+        if name != 'compiled':
+            out[f'{name}_over_compiled'] = wall[name] / wall['compiled']
+    out.update({'rounds': rounds, 'goal_skfuzzy_over_compiled': 2000.0,
+                'note': 'simpful samples the output universe at 200 subdivisions and does not refine it at the '
+                        'cuts, hence its small difference'})
     return out
 
 

@@ -11,8 +11,11 @@ Per actuated joint j, with e = q - q_d and e' = q' - q_d' (the sign Table 2 impl
     aggregation max over rules, implication min (clipping), centroid defuzzification
     u_j = ku_j * centroid
 
-The engine is vectorised over joints and the output universe (no Python loop over
-either). It reproduces scikit-fuzzy's ``ControlSystemSimulation`` on the same sets:
+Two engines compute the same thing: ``MamdaniEngine`` is numpy, vectorised over joints and
+the output universe (the reference); ``CompiledMamdani`` is one numba kernel (fuzzification,
+rule firing, aggregation and centroid per joint, in scalar loops), the default of
+``MamdaniFuzzy`` (``engine: compiled``). The two agree to 1e-12 over the whole input domain
+(test/test_fuzzy_engine.py). The numpy engine reproduces scikit-fuzzy's ``ControlSystemSimulation`` on the same sets:
 output sets are the piecewise-linear interpolants of the sampled Gaussians, clipped
 exactly (the universe is refined at every cut crossing, as skfuzzy does), and the
 centroid is the exact centroid of the piecewise-linear aggregate (skfuzzy's
@@ -48,6 +51,14 @@ def _per_joint(name, values, n):
     return a
 
 
+def _f64(a):
+    """a as a contiguous 1-D float64 array (no copy when it already is one): the kernel's one signature."""
+    if type(a) is np.ndarray and a.dtype == np.float64 and a.ndim == 1 and a.flags.c_contiguous \
+            and a.flags.writeable:          # numba compiles read-only arrays as another type
+        return a
+    return np.ascontiguousarray(np.asarray(a, float).reshape(-1))
+
+
 class MamdaniEngine:
     """The two-input, one-output Mamdani system of Table 2, vectorised over joints."""
 
@@ -81,19 +92,19 @@ class MamdaniEngine:
         W[:-1, 1] += 0.5 * hh * y[:-1] + hh * hh / 6.0
         W[1:, 1] += 0.5 * hh * y[:-1] + hh * hh / 3.0
         self.W = W
-        # each sampled output set rises to its peak and falls after it: crossings of a cut
-        # are found by two searchsorted calls on the sets' sorted halves (offset 2k apart)
+        # each sampled output set rises to its peak and falls after it: the crossings of a cut
+        # are counts of the points below it on either half (exact comparisons; an earlier
+        # searchsorted on the halves offset 2k apart rounded cuts below ~1e-15 into the wrong
+        # segment, an error up to 4e-4 on 1.5% of random inputs)
         N = len(y)
         self.peak = np.argmax(self.mu_out, axis=1)
-        rise = [self.mu_out[k, :self.peak[k] + 1] + 2.0 * k for k in range(9)]
-        fall = [self.mu_out[k, self.peak[k]:][::-1] + 2.0 * k for k in range(9)]
-        self._rise = np.concatenate(rise)
-        self._fall = np.concatenate(fall)
-        self._rise0 = np.concatenate([[0], np.cumsum([len(r) for r in rise])[:-1]])
-        self._fall0 = np.concatenate([[0], np.cumsum([len(f) for f in fall])[:-1]])
+        idx = np.arange(N)
+        self._rise_mask = idx[None, :] <= self.peak[:, None]     # (9, N) the rising half incl. the peak
+        self._fall_mask = idx[None, :] >= self.peak[:, None]     # the falling half incl. the peak
         self._nfall = N - self.peak           # points of each falling half (incl. the peak)
         for k in range(9):
-            if np.any(np.diff(rise[k]) < 0) or np.any(np.diff(fall[k]) < 0):
+            rise, fall = self.mu_out[k, :self.peak[k] + 1], self.mu_out[k, self.peak[k]:]
+            if np.any(np.diff(rise) < 0) or np.any(np.diff(fall) > 0):
                 raise ParameterError('sigma_out', 'output sets must be unimodal on the universe')
 
     def cuts(self, x1, x2):
@@ -120,9 +131,9 @@ class MamdaniEngine:
         A, Mo = AM[:, 0].copy(), AM[:, 1].copy()
         # crossings of each clipped set: segments where (mu >= cut) changes (skfuzzy's
         # _interp_universe_fast); the universe is refined there
-        off = cut + 2.0 * np.arange(9)                                           # (n, 9)
-        ir = np.searchsorted(self._rise, off, 'left') - self._rise0              # first index >= cut
-        jf = np.searchsorted(self._fall, off, 'left') - self._fall0              # points < cut on the right
+        below = mu[None] < cut[:, :, None]                                       # (n, 9, N)
+        ir = np.count_nonzero(below & self._rise_mask, axis=2)                   # first index >= cut
+        jf = np.count_nonzero(below & self._fall_mask, axis=2)                   # points < cut on the right
         ok_r = (ir >= 1) & (ir <= self.peak)
         ok_f = (jf >= 1) & (jf < self._nfall)
         seg = np.stack([ir - 1, N - 1 - jf], axis=2)                             # (n, 9, 2) segment index
@@ -161,6 +172,37 @@ class MamdaniEngine:
         return self.defuzzify(self.cuts(x1, x2))
 
 
+class CompiledMamdani(MamdaniEngine):
+    """The same system as one numba kernel per call (admt_ros/control/fuzzy_kernels.py).
+
+    The tables are the numpy engine's; the kernels are loaded (numba cache) or compiled when
+    the engine is built, so the first control step does not pay for it."""
+
+    def __init__(self, sigma_in=SIG_IN, sigma_out=SIG_OUT, resolution=201, rules=RULES):
+        super().__init__(sigma_in, sigma_out, resolution, rules)
+        from . import fuzzy_kernels as fk        # numba only where a compiled law is built
+        self._k = fk
+        self.tab = np.ascontiguousarray(np.vstack([self.mu_out, self.y[None, :]]))
+        self.ints = np.concatenate([self.peak, self.rules.reshape(-1) + 4]).astype(np.int64)
+        self.par = np.concatenate([[self._k_in], self.c_in]).astype(float)
+        z = np.zeros(1)
+        fk.mamdani(z, z, self.tab, self.ints, self.par)
+        fk.fuzzy_law(z, z, z, z, np.zeros((4, 1)), self.tab, self.ints, self.par)
+
+    def __call__(self, x1, x2):
+        x1 = np.ascontiguousarray(np.atleast_1d(np.asarray(x1, float)))
+        x2 = np.ascontiguousarray(np.atleast_1d(np.asarray(x2, float)))
+        x1, x2 = np.broadcast_arrays(x1, x2)
+        return self._k.mamdani(np.ascontiguousarray(x1), np.ascontiguousarray(x2), self.tab, self.ints, self.par)
+
+    def law(self, q, qd, qr, qdr, gains):
+        """u = u0 + ku * engine(ke (q - qr), kde (qd - qdr)) in one call; gains (4, n)."""
+        return self._k.fuzzy_law(q, qd, qr, qdr, gains, self.tab, self.ints, self.par)
+
+
+ENGINES = {'compiled': CompiledMamdani, 'numpy': MamdaniEngine}
+
+
 class MamdaniFuzzy(ControlLaw):
     """Model-free Mamdani fuzzy PD-type tracking law (any plant: n = number of inputs)."""
 
@@ -180,6 +222,8 @@ class MamdaniFuzzy(ControlLaw):
         Param('resolution', 201, 'points of the sampled output universe [-1, 1]', '', 'int', min=3),
         Param('u_offset', [0.0], 'constant effort added to the fuzzy output (1 or one per joint; 0 = pure Table 2)',
               'N or N m', 'float_array'),
+        Param('engine', 'compiled', 'Mamdani engine: compiled (numba kernel) or numpy (the reference it is '
+              'tested against; same results to 1e-12)', '', 'str', choices=tuple(ENGINES)),
     )
 
     def __init__(self, n, model=None, **params):
@@ -189,9 +233,18 @@ class MamdaniFuzzy(ControlLaw):
         self.kde = _per_joint('de_gain', p['de_gain'], self.n)
         self.ku = _per_joint('u_gain', p['u_gain'], self.n)
         self.u0 = _per_joint('u_offset', p['u_offset'], self.n)
-        self.engine = MamdaniEngine(p['sigma_in'], p['sigma_out'], p['resolution'])
+        self.engine = ENGINES[p['engine']](p['sigma_in'], p['sigma_out'], p['resolution'])
+        self._gains = np.ascontiguousarray(np.vstack([self.ke, self.kde, self.ku, self.u0]))
+        self._compiled = isinstance(self.engine, CompiledMamdani)
 
     def compute(self, t, q, qd, ref):
+        if self._compiled:
+            q, qd, qr, qdr = _f64(q), _f64(qd), _f64(ref.q), _f64(ref.qd)
+            n = self.n
+            if q.shape[0] != n or qd.shape[0] != n or qr.shape[0] != n or qdr.shape[0] != n:
+                raise ValueError(f'fuzzy: expected {n} joints, got q {q.shape[0]}, qd {qd.shape[0]}, '
+                                 f'reference {qr.shape[0]} and {qdr.shape[0]}')
+            return self.engine.law(q, qd, qr, qdr, self._gains)
         e = np.asarray(q, float) - ref.q
         ed = np.asarray(qd, float) - ref.qd
         if e.shape != (self.n,):
