@@ -246,7 +246,12 @@ def signals_from_messages(spec: graph_mod.Graph, messages: dict) -> SimResult:
                     QR[k], QDR[k], QDDR[k] = p.positions, p.velocities, p.accelerations
         for name, kind in spec.task_refs.items():
             d = by_stamp(f'{ns}/{name}')
-            ref_task[name] = np.array([output_values(kind, d[s]) if s in d else [np.nan] * 3 for s in stamps])
+            # a decimated reference (reference_period > 0) leaves rows without a message: NaN rows
+            # as wide as the messages (a pose is 7 values, a point 3)
+            vals = {s: output_values(kind, d[s]) for s in stamps if s in d}
+            width = len(next(iter(vals.values()))) if vals else 0
+            ref_task[name] = np.array([vals[s] if s in vals else [np.nan] * width for s in stamps], float) \
+                .reshape(N, width)
     outputs = {}
     for name, kind in spec.outputs.items():
         d = by_stamp(f'{ns}/{name}')

@@ -72,3 +72,21 @@ def test_recorded_prr3_bag_analysis_equals_batch_errors(tmp_path):
         assert rows[name]['n_samples'] == len(b.t)
         assert abs(rows[name]['max_abs'] - np.max(np.abs(e[:, j]))) < 1e-9
         assert abs(rows[name]['mse'] - np.mean(e[:, j] ** 2)) < 1e-12
+
+
+def test_decimated_references_with_recording(tmp_path):
+    """reference_period > 0 with --record: the platform reference (a 7-value pose) is published every
+    5th step; the signals have NaN rows as wide as the pose where it was not (this raised a
+    ValueError: rows padded with 3 NaN)."""
+    s = scn.load('prr3_rehab_fuzzy').with_overrides(duration=0.02)
+    res = run_scenario(s, mode='inprocess', record_dir=tmp_path / 'bag', controller_params={'reference_period': 0.005})
+    assert res.plant_error is None
+    g = res.signals
+    pr = g.ref_task['platform_reference']
+    assert pr.shape == (len(g.t), 7)
+    have = np.isfinite(pr).all(axis=1)
+    assert np.array_equal(have, np.isfinite(g.q_ref).all(axis=1))
+    assert np.array_equal(np.flatnonzero(have), np.arange(0, len(g.t), 5))
+    assert np.isnan(pr[~have]).all()
+    b = scn.run_batch(s)
+    assert np.max(np.abs(pr[have] - b.ref_task['platform_reference'][have])) <= 1e-9
