@@ -32,9 +32,9 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from .core.sweep import study as st
-    from .core.sweep.engine import make_engine
-    from .core.sweep.run import dry_run, run_study
+    from .sweep import study as st
+    from .sweep.engine import make_engine
+    from .sweep.run import dry_run, run_study
     if args.workers is not None and args.workers < 1:
         raise st.StudyError('--workers', f'must be >= 1 (got {args.workers})')
     if args.status_every is not None and args.status_every < 1:
@@ -82,7 +82,7 @@ def run(args) -> int:
     if len(s.failures) > 10:
         print(f'... and {len(s.failures) - 10} more failed cells (see results.csv)', file=sys.stderr)
     if args.plots:
-        from .analysis.sweep_plots import plot_study
+        from .sweep.plots import plot_study
         files, notes = plot_study(study, args.out)
         for n in notes:
             print(f'plots: {n}', file=sys.stderr)

@@ -13,6 +13,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), '..'))
 
 from admt_ros.analysis import nonlinear as nl  # noqa: E402
+from admt_ros.reproduce import fourbar_sweeps as fs  # noqa: E402
 from admt_ros.core.sim import simulate  # noqa: E402
 from admt_ros.models.fourbar import FourBarPlant  # noqa: E402
 from admt_ros.models.fourbar_scipy import run_solve_ivp  # noqa: E402
@@ -59,7 +60,7 @@ def main():
     for w in (1, 2):
         t0 = time.perf_counter()
         c0 = time.process_time()
-        b = nl.bifurcation('clearance', vals, {'configuration': 'clearance'}, cycles, 5, workers=w, progress=False)
+        b = fs.bifurcation('clearance', vals, {'configuration': 'clearance'}, cycles, 5, workers=w, progress=False)
         sweep[f'workers_{w}'] = time.perf_counter() - t0
         sweep[f'cpu_{w}'] = time.process_time() - c0
     sim_total = len(vals) * cycles * 60.0 / 70.0

@@ -73,7 +73,7 @@ def _timed_cell(item):
 def engines_rates(cells, rounds, noop_n):
     import distributed
 
-    from admt_ros.core.sweep.engine import DaskEngine, LocalEngine
+    from admt_ros.sweep.engine import DaskEngine, LocalEngine
     from admt_ros.reproduce import train as rt
     items = [((tr, c, v), dict(duration=40.0)) for tr, c, v in cells]
     out = {'start_up_s': {}}

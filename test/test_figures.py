@@ -100,7 +100,7 @@ def test_tracking_panels_and_labels():
 
 def test_sweep_heat_maps_share_one_scale():
     from matplotlib.colors import LogNorm
-    from admt_ros.analysis.sweep_plots import _heat_norm, _log_scale
+    from admt_ros.sweep.plots import _heat_norm, _log_scale
     n = _heat_norm([6e-9, 1e-7, 2.5e-5, None])
     assert isinstance(n, LogNorm) and n.vmin == 6e-9 and n.vmax == 2.5e-5
     n = _heat_norm([3.7e6, 3.84e6, 1.2e6])

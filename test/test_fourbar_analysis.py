@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from admt_ros.analysis import nonlinear as nl
+from admt_ros.reproduce import fourbar_sweeps as fs
 from admt_ros.core.sim import simulate
 from admt_ros.models.fourbar import FourBarPlant
 
@@ -67,8 +68,8 @@ def test_bag_analyzer_matches_batch_metrics():
 def test_parallel_sweep_equals_serial():
     vals = [0.5, 4.05]
     base = {'configuration': 'clearance_compliant'}
-    par = nl.sweep('compliant_stiffness', vals, base, duration=0.3, workers=2, progress=False)
-    ser = nl.sweep('compliant_stiffness', vals, base, duration=0.3, workers=1, progress=False)
+    par = fs.sweep('compliant_stiffness', vals, base, duration=0.3, workers=2, progress=False)
+    ser = fs.sweep('compliant_stiffness', vals, base, duration=0.3, workers=1, progress=False)
     for a, b in zip(par, ser):
         assert a['impacts'] == b['impacts']
         assert a['max_contact_force_n'] == b['max_contact_force_n']
@@ -77,7 +78,7 @@ def test_parallel_sweep_equals_serial():
 
 
 def test_bifurcation_of_the_ideal_linkage_is_a_single_point():
-    b = nl.bifurcation('crank_speed_rpm', [20.0, 70.0], {'configuration': 'ideal'}, cycles=4,
+    b = fs.bifurcation('crank_speed_rpm', [20.0, 70.0], {'configuration': 'ideal'}, cycles=4,
                        transient_cycles=1, workers=1, progress=False)
     assert b['distinct'] == [1, 1]
     assert all(len(p) >= 3 for p in b['points'])

@@ -7,10 +7,10 @@ import pytest
 import yaml
 
 from admt_ros.cli import main
-from admt_ros.core.sweep import study as st
-from admt_ros.core.sweep.engine import DaskEngine, LocalEngine, map_cells
-from admt_ros.core.sweep.results import read_csv
-from admt_ros.core.sweep.run import run_study
+from admt_ros.sweep import study as st
+from admt_ros.sweep.engine import DaskEngine, LocalEngine, map_cells
+from admt_ros.sweep.results import read_csv
+from admt_ros.sweep.run import run_study
 from admt_ros.reproduce import train as rt
 
 TRAIN = {
@@ -149,7 +149,7 @@ def test_scenario_study_metrics_from_the_analysis_report(tmp_path):
     from admt_ros.analysis.report import build_report
     from admt_ros.analysis.tracking import SeriesStore
     from admt_ros.core import scenario as scn
-    from admt_ros.core.sweep.cells import flatten_report
+    from admt_ros.sweep.cells import flatten_report
     data = {'scenario': 'train_passenger', 'params': {'time.duration': 2.5},
             'grid': {'product': {'plant.speed': [20.0, 40.0]}},
             'metrics': ['sperling.imu_centre.vertical.ride_comfort', 'samples']}

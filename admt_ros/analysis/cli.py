@@ -18,7 +18,7 @@ from .report import ANALYZERS, Analyzer, Options, build_report, summary_lines, t
 from ..core.cliargs import non_negative, positive
 
 # modules that register per-plant analyzers on import (missing ones are ignored)
-ANALYZER_MODULES = ['admt_ros.analysis.nonlinear']
+ANALYZER_MODULES = ['admt_ros.analysis.fourbar_bag']
 
 
 def _load_plugins():

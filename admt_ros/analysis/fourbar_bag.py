@@ -1,12 +1,16 @@
 """Four-bar analysis of a recorded bag: the impact list, the drive period and the figures
 (phase portraits, Poincaré map, contact force and penetration, spectrum) that
-``admt-ros analyze BAG --plots DIR`` writes for a /fourbar/ bag. Pure numpy + the plots helper.
+``admt-ros analyze BAG --plots DIR`` writes for a /fourbar/ bag, and the 'fourbar' section
+of ``admt-ros analyze`` (registered on import; the metrics are :mod:`.nonlinear`'s).
+Pure numpy + the plots helper.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+
+from .nonlinear import analyze_fourbar_bag, poincare_section, power_spectrum
 
 MARKDOWN_IMPACTS = 30          # rows of the impact list shown in Markdown (the JSON has all)
 
@@ -58,7 +62,6 @@ def _get(store, suffix):
 
 
 def plots(store, rep, outdir, notes: list | None = None) -> list[str]:
-    from .nonlinear import poincare_section, power_spectrum
     from .plots import pyplot, save_png
     plt = pyplot()
     out = Path(outdir)
@@ -138,3 +141,49 @@ def markdown(sec: dict) -> list[str]:
                      [(r['index'], r['t_s'], r['impact_velocity_m_s'], r['peak_force_n'], r['max_penetration_m'])
                       for r in rows[:n]])
     return out
+
+
+# ----------------------------------------------------------------------------- admt-ros analyze
+def _bag_section(store, topics, options=None):
+    """Analyzer for ``admt-ros analyze``: the four-bar section from the plant's topics."""
+    def find(suffix):
+        for name in topics:
+            if name.endswith(suffix):
+                return store.series.get(name)
+        return None
+    js, ct, cl = find('/joint_states'), find('/contact'), find('/clearance')
+    if js is None and ct is None:
+        return None
+    kw = {}
+    if js is not None and len(js):
+        kw['joint_states'] = {'t': js.t, 'position': js.array('position'), 'velocity': js.array('velocity'),
+                              'effort': js.array('effort')}
+    if ct is not None and len(ct):
+        kw['contact'] = {'t': ct.t, 'values': ct.array('position'), 'labels': ct.labels}
+    if cl is not None and len(cl):
+        kw['clearance'] = {'t': cl.t, 'values': cl.array('position'), 'labels': cl.labels}
+    if not kw:
+        return None
+    if js is not None and len(js) >= 4:
+        kw['drive_period'] = drive_period(js.t, js.array('position')[:, 0])
+    sec = analyze_fourbar_bag(**kw)
+    sec['drive_period_s'] = kw.get('drive_period')
+    if not kw.get('drive_period'):
+        sec['poincare'] = 'not computed: the record holds fewer than two crank periods'
+    if ct is not None and len(ct):
+        delta = None
+        if cl is not None and 'delta' in cl.labels and len(cl) == len(ct):
+            delta = cl.array('position')[:, list(cl.labels).index('delta')]
+        sec['impact_list'] = impact_list(ct.t, ct.array('position'), ct.labels, delta)
+    return sec
+
+
+try:  # register with the analysis CLI (pure: report.py imports no rclpy)
+    from .plots import PLOTTERS as _PLOTTERS
+    from .report import SECTION_MARKDOWN as _MD
+    from .report import register as _register
+    _register('fourbar', r'^/fourbar/')(_bag_section)
+    _PLOTTERS['fourbar'] = plots
+    _MD['fourbar'] = markdown
+except ImportError:  # pragma: no cover
+    pass

@@ -5,13 +5,14 @@ Works on the arrays of a batch run (``FourBarPlant.run``) or of recorded topics
 acceleration, maximum contact force, time share per joint mode, journal-centre trajectory,
 phase diagrams, stroboscopic Poincare sections at the drive period, FFT power spectrum of
 the coupler velocity, bifurcation diagrams against a parameter and impacts against the
-compliant stiffness (Fig. 17). Sweeps run on the sweep engine (core.sweep) with progress.
+compliant stiffness (Fig. 17): :func:`poincare_cell` is one cell; the sweeps over cells run on
+the sweep engine from :mod:`admt_ros.reproduce.fourbar_sweeps` (a floor above analysis).
 """
 from __future__ import annotations
 
 import math
 import os
-from typing import Callable, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -140,19 +141,6 @@ def _run_case(args):
     return met
 
 
-def parallel_map(fn: Callable, items: Sequence, workers: int | None = None, progress: bool = True,
-                 desc: str = 'sweep', scheduler: str | None = None) -> list:
-    """Map over the sweep engine (core.sweep: local processes, default all cores, or the Dask
-    cluster at ``scheduler``), keeping order, with progress."""
-    from ..core.sweep.engine import map_cells
-    items = list(items)
-    workers = workers or os.cpu_count() or 1
-    if len(items) <= 1 and not scheduler:
-        workers = 1
-    return map_cells(fn, items, workers=workers, scheduler=scheduler, progress=progress, desc=desc,
-                     warm_up=WARM_UP if workers > 1 or scheduler else None)
-
-
 def warm_up():
     """Worker warm-up: load the four-bar's compiled kernels (numba cache) before the first cell."""
     from ..models.fourbar import FourBarPlant
@@ -191,64 +179,12 @@ poincare_cell.METRICS = {
     'poincare_theta3': 'rad', 'poincare_omega3': 'rad/s', 'distinct_omega3': '', 'poincare_points': ''}
 
 
-def _poincare_task(kw):
-    return poincare_cell(**kw)
-
-
-def sweep(name: str, values: Sequence, base: Mapping | None = None, duration: float = 5.16, dt: float = 1e-3,
-          transient_cycles: int = 0, workers: int | None = None, progress: bool = True,
-          scheduler: str | None = None) -> list[dict]:
-    """Run the four-bar for every value of parameter ``name`` (other params from ``base``), on the
-    sweep engine (local processes, or the Dask cluster at ``scheduler``)."""
-    base = dict(base or {})
-    jobs = []
-    for v in values:
-        p = dict(base)
-        p[name] = v
-        jobs.append((p, duration, dt, transient_cycles))
-    res = parallel_map(_run_case, jobs, workers, progress, desc=f'sweep {name}', scheduler=scheduler)
-    for v, r in zip(values, res):
-        r['value'] = v
-    return res
-
-
-def bifurcation(name: str, values: Sequence, base: Mapping | None = None, cycles: int = 30,
-                transient_cycles: int = 10, dt: float = 1e-3, workers: int | None = None,
-                progress: bool = True, scheduler: str | None = None) -> dict:
-    """Bifurcation diagram: stroboscopic coupler velocity after the transient vs a parameter.
-
-    Returns {'values': [...], 'points': [array of omega3 per value], 'distinct': [...]}.
-    """
-    base = dict(base or {})
-    jobs = []
-    for v in values:
-        p = dict(base)
-        p[name] = v
-        jobs.append(dict(p, cycles=cycles, transient_cycles=transient_cycles, dt=dt))
-    res = parallel_map(_poincare_task, jobs, workers, progress, desc=f'bifurcation {name}', scheduler=scheduler)
-    pts = [np.asarray(r['poincare_omega3']) for r in res]
-    return {'parameter': name, 'values': list(values), 'points': pts,
-            'distinct': [distinct_points(p) for p in pts], 'impacts': [r['impacts'] for r in res]}
-
-
 def distinct_points(points: np.ndarray, tol: float = 1e-3, atol: float = 1e-4) -> int:
     """Number of distinct values in a Poincare set: gaps larger than tol * max|p| + atol."""
     p = np.sort(np.asarray(points, float).ravel())
     if p.size == 0:
         return 0
     return int(1 + np.count_nonzero(np.diff(p) > tol * np.abs(p).max() + atol))
-
-
-def impacts_vs_stiffness(stiffnesses: Sequence[float], base: Mapping | None = None, duration: float = 5.16,
-                         workers: int | None = None, progress: bool = True, scheduler: str | None = None) -> dict:
-    """Fig. 17: impacts (and peaks) against the compliant joint stiffness K1."""
-    base = dict(base or {})
-    base.setdefault('configuration', 'clearance_compliant')
-    res = sweep('compliant_stiffness', list(stiffnesses), base, duration, workers=workers, progress=progress,
-                scheduler=scheduler)
-    return {'stiffness': list(stiffnesses), 'impacts': [r['impacts'] for r in res],
-            'max_contact_force_n': [r['max_contact_force_n'] for r in res],
-            'follower_max_accel_rad_s2': [r['follower_max_accel_rad_s2'] for r in res]}
 
 
 # ----------------------------------------------------------------------------- bags
@@ -320,51 +256,3 @@ def analyze_fourbar_bag(joint_states: Mapping | None = None, contact: Mapping | 
             out['max_crank_moment_nm'] = float(np.max(np.abs(np.asarray(eff, float))))
         out['duration_s'] = float(t[-1] - t[0]) if t.size else 0.0
     return out
-
-
-# ----------------------------------------------------------------------------- admt-ros analyze
-def _bag_section(store, topics, options=None):
-    """Analyzer for ``admt-ros analyze``: the four-bar section from the plant's topics."""
-    def find(suffix):
-        for name in topics:
-            if name.endswith(suffix):
-                return store.series.get(name)
-        return None
-    js, ct, cl = find('/joint_states'), find('/contact'), find('/clearance')
-    if js is None and ct is None:
-        return None
-    kw = {}
-    if js is not None and len(js):
-        kw['joint_states'] = {'t': js.t, 'position': js.array('position'), 'velocity': js.array('velocity'),
-                              'effort': js.array('effort')}
-    if ct is not None and len(ct):
-        kw['contact'] = {'t': ct.t, 'values': ct.array('position'), 'labels': ct.labels}
-    if cl is not None and len(cl):
-        kw['clearance'] = {'t': cl.t, 'values': cl.array('position'), 'labels': cl.labels}
-    if not kw:
-        return None
-    from . import fourbar_bag as fb
-    if js is not None and len(js) >= 4:
-        kw['drive_period'] = fb.drive_period(js.t, js.array('position')[:, 0])
-    sec = analyze_fourbar_bag(**kw)
-    sec['drive_period_s'] = kw.get('drive_period')
-    if not kw.get('drive_period'):
-        sec['poincare'] = 'not computed: the record holds fewer than two crank periods'
-    if ct is not None and len(ct):
-        delta = None
-        if cl is not None and 'delta' in cl.labels and len(cl) == len(ct):
-            delta = cl.array('position')[:, list(cl.labels).index('delta')]
-        sec['impact_list'] = fb.impact_list(ct.t, ct.array('position'), ct.labels, delta)
-    return sec
-
-
-try:  # register with the analysis CLI (pure: report.py imports no rclpy)
-    from . import fourbar_bag as _fb
-    from .plots import PLOTTERS as _PLOTTERS
-    from .report import SECTION_MARKDOWN as _MD
-    from .report import register as _register
-    _register('fourbar', r'^/fourbar/')(_bag_section)
-    _PLOTTERS['fourbar'] = _fb.plots
-    _MD['fourbar'] = _fb.markdown
-except ImportError:  # pragma: no cover
-    pass

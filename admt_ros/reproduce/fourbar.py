@@ -66,7 +66,8 @@ def _cases(extra=None):
 
 def _ensemble(n, workers, progress, scheduler=None):
     """The clearance cases rerun with rtol in [1e-9, 1e-8] (perturbations at the tolerance level)."""
-    from ..analysis.nonlinear import _run_case, parallel_map
+    from ..analysis.nonlinear import _run_case
+    from .fourbar_sweeps import parallel_map
     rtols = list(np.geomspace(1e-8, 1e-9, n))
     out = {}
     for c in ('clearance', 'clearance_compliant'):
@@ -108,6 +109,7 @@ def _indentation(F, K, D):
 
 def run(args) -> int:
     from ..analysis import nonlinear as nl
+    from . import fourbar_sweeps as fs
 
     t_start = time.time()
     workers = args.workers or None
@@ -141,7 +143,7 @@ def run(args) -> int:
 
     # Fig. 17: impacts vs compliant stiffness
     ks = [0.0, 0.25, 0.5, 1, 2, 3, 4, 4.05, 5, 6, 8, 10, 15, 20] if not args.quick else [0.0, 1, 4.05, 10, 20]
-    fig17 = nl.impacts_vs_stiffness(ks, workers=workers, progress=progress, **sched)
+    fig17 = fs.impacts_vs_stiffness(ks, workers=workers, progress=progress, **sched)
 
     # bifurcation diagrams (coupler velocity at the drive period after a transient)
     cyc, tr = (30, 10) if not args.quick else (12, 4)
@@ -150,12 +152,12 @@ def run(args) -> int:
     for case in ('clearance', 'clearance_compliant'):
         base = {'configuration': case}
         bif[case] = {
-            'clearance': nl.bifurcation('clearance', list(np.linspace(1e-4, 8e-4, nval)), base, cyc, tr,
+            'clearance': fs.bifurcation('clearance', list(np.linspace(1e-4, 8e-4, nval)), base, cyc, tr,
                                         workers=workers, progress=progress, **sched),
-            'crank_speed_rpm': nl.bifurcation('crank_speed_rpm', list(np.linspace(20, 150, nval)), base, cyc, tr,
+            'crank_speed_rpm': fs.bifurcation('crank_speed_rpm', list(np.linspace(20, 150, nval)), base, cyc, tr,
                                               workers=workers, progress=progress, **sched),
         }
-    bif['clearance_compliant']['compliant_stiffness'] = nl.bifurcation(
+    bif['clearance_compliant']['compliant_stiffness'] = fs.bifurcation(
         'compliant_stiffness', list(np.linspace(0.0, 20.0, nval)), {'configuration': 'clearance_compliant'}, cyc,
         tr, workers=workers, progress=progress, **sched)
 

@@ -223,7 +223,7 @@ def safety_cell(item):
 
 
 def _map(fn, items, workers, progress, desc, scheduler=None):
-    from ..core.sweep.engine import map_cells
+    from ..sweep.engine import map_cells
     return map_cells(fn, items, workers=workers or None, scheduler=scheduler, progress=progress, desc=desc)
 
 

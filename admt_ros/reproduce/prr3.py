@@ -138,7 +138,7 @@ def eq21_reachability():
 
 def reproduce(duration=None, dt=None, progress=True, workers=2, scheduler=None):
     items = [(c, k, duration, dt) for c, k in RUNS]
-    from ..core.sweep.engine import map_cells
+    from ..sweep.engine import map_cells
     outs = map_cells(run_one, items, workers=workers, scheduler=scheduler, progress=progress, desc='prr3 runs')
     runs = [run_metrics(c, k, n, r, pp, mo) for c, k, n, r, pp, mo in outs]
     results = {(c, k): r for c, k, n, r, pp, mo in outs}

@@ -5,7 +5,7 @@ Passenger coach 10-100 m/s and freight wagon 5-30 m/s on FRA classes 1, 4, 5, 6
 Sperling from :mod:`admt_ros.analysis.sperling` (spectral method, Eq. 1, 0.5-30 Hz) at
 the car-body floor over the front bogie, at the centre and over the rear bogie. The
 headline value of a cell is the worst of the three positions; all three are in the JSON.
-The grid runs on the sweep engine (core.sweep: local processes, or a Dask cluster with
+The grid runs on the sweep engine (sweep: local processes, or a Dask cluster with
 ``--scheduler``) with a progress bar; ``sperling_cell`` is the same cell for `admt-ros sweep`.
 """
 from __future__ import annotations
@@ -173,11 +173,11 @@ def _grid(args):
 def run_grid(cells, duration, dt=0.002, seed=0, method='spectral', workers=0, progress=True,
              band=(1.524, 304.8), window_s=0.0, wheelset_model='track_following', scheduler=None,
              **plant_params):
-    """Run the cells (train, class, speed) on the sweep engine (core.sweep: ``workers`` local
+    """Run the cells (train, class, speed) on the sweep engine (sweep: ``workers`` local
     processes, or the Dask cluster at ``scheduler``); results in cell order. Local worker
     processes start with forkserver: a script calling this must guard its entry point with
     ``if __name__ == '__main__'``."""
-    from ..core.sweep.engine import map_cells
+    from ..sweep.engine import map_cells
     kw = dict(duration=duration, dt=dt, seed=seed, method=method, band=band, window_s=window_s,
               wheelset_model=wheelset_model, **plant_params)
     # cells of one (train, class) in a row: a worker reuses their track and discretisation

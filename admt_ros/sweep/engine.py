@@ -22,12 +22,13 @@ before a worker imports it.
 """
 from __future__ import annotations
 
-import importlib
 import os
-import socket
 import sys
 import time
 from typing import Callable, Iterable, Iterator
+
+from .base import StudyError, worker_id
+from .base import load_callable as _load
 
 THREAD_ENV = {k: '1' for k in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS',
                                'NUMBA_NUM_THREADS')}
@@ -41,18 +42,6 @@ class EngineError(RuntimeError):
     def __init__(self, message: str, lost=()):
         super().__init__(message)
         self.lost = list(lost)
-
-
-def _load(path: str) -> Callable:
-    mod, _, name = path.partition(':')
-    obj = importlib.import_module(mod)
-    for part in name.split('.') if name else ():
-        obj = getattr(obj, part)
-    return obj
-
-
-def worker_id() -> str:
-    return f'{socket.gethostname()}:{os.getpid()}'
 
 
 def worker_init(warm_up=None, env: dict | None = None) -> dict:
@@ -200,7 +189,6 @@ class DaskEngine:
     def start(self) -> float:
         if self.start_s is not None:
             return self.start_s
-        from .study import StudyError
         t0 = time.perf_counter()
         try:
             from distributed import Client
@@ -302,7 +290,6 @@ def make_engine(workers: int | None = None, scheduler: str | None = None, warm_u
     (``connect_timeout`` [s]: give up on an unreachable scheduler; default
     :func:`connect_timeout_default`)."""
     if scheduler:
-        from .study import StudyError
         if not scheduler.startswith(('tcp://', 'tls://', 'inproc://', 'ws://', 'wss://', 'ucx://')):
             raise StudyError('--scheduler', f'must be an address like tcp://host:8786 (got {scheduler!r})')
         return DaskEngine(address=scheduler, warm_up=warm_up,
@@ -316,7 +303,7 @@ def map_cells(fn: Callable, items: Iterable, *, workers: int | None = None, sche
 
     The reproductions' sweeps use this; an exception in a cell propagates (as with a plain
     map). ``engine``: an engine already started (it is not closed here)."""
-    from ..progress import progress_reporter
+    from ..core.progress import progress_reporter
     items = list(items)
     own = engine is None
     eng = make_engine(workers, scheduler, warm_up) if own else engine

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from .cells import run_cell
 from .engine import EngineError, LocalEngine, versions
 from .results import STATUS_OK, ResultStore, now_iso
-from .study import StudyError
+from .base import StudyError
 
 @dataclass
 class Summary:
@@ -46,7 +46,7 @@ def _tasks(study, cells):
 def run_study(study, out_dir, engine=None, *, progress: bool = True, retry_failed: bool = False,
               status_every: int | None = None, log=None) -> Summary:
     """Run every unfinished cell of ``study``; rows go to ``out_dir``/results.csv as they come."""
-    from ..progress import progress_reporter
+    from ..core.progress import progress_reporter
     log = log or (lambda m: print(m, file=sys.stderr))
     engine = engine or LocalEngine(1, warm_up=study.target.warm_up)
     cells = study.cells()

@@ -24,8 +24,8 @@ import sys
 import time
 from pathlib import Path
 
-from ..jsonout import json_default
-from .study import BOOK_COLUMNS, StudyError
+from ..core.jsonout import json_default
+from .base import BOOK_COLUMNS, StudyError
 
 STATUS_OK, STATUS_FAILED = 'ok', 'failed'
 

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .plots import plain_log_ticks, pyplot, save_png
+from ..analysis.plots import plain_log_ticks, pyplot, save_png
 
 MAX_PANELS = 6
 MAX_LINES = 6
@@ -108,7 +108,7 @@ def _metric_kind(vals) -> str:
 
 def plot_study(study, out_dir) -> tuple[list[str], list[str]]:
     """Write DIR/plots/<metric>.png for every plottable metric; returns (files, notes)."""
-    from ..core.sweep.results import read_csv
+    from .results import read_csv
     out = Path(out_dir)
     _, rows = read_csv(out / 'results.csv')
     order = {c.id: c.index for c in study.cells()}

@@ -25,8 +25,8 @@ import os
 import time
 from dataclasses import dataclass
 
-from .engine import _load, worker_id
-from .study import TIME_PARAMS, StudyError, signature_params
+from .base import TIME_PARAMS, StudyError, signature_params, worker_id
+from .base import load_callable as _load
 
 #: how many steps the metric probe of a scenario study runs (names only, values unused);
 #: plants with IMU outputs run long enough for the report's Sperling section (2.1 s)
@@ -34,7 +34,7 @@ PROBE_STEPS = 40
 
 
 def _node_keys():
-    from ..scenario import PLANT_NODE_KEYS
+    from ..core.scenario import PLANT_NODE_KEYS
     return PLANT_NODE_KEYS
 
 
@@ -130,7 +130,7 @@ def apply_params(s, params: dict):
 
 def resolve_scenario(name_or_path):
     """The scenario with every params_file read in (workers on other machines need no files)."""
-    from .. import scenario as scn
+    from ..core import scenario as scn
     s = scn.load(name_or_path)
     s.plant.params = s.plant.resolved_params(s.plant_node)
     s.plant.params_file = None
@@ -156,7 +156,7 @@ class ScenarioTarget:
     @property
     def warm_up(self):
         """A few steps of the scenario on every worker (loads its compiled loop's kernels)."""
-        return ('admt_ros.core.sweep.cells:warm_scenario', self.scenario)
+        return ('admt_ros.sweep.cells:warm_scenario', self.scenario)
 
     def fingerprint(self):
         from dataclasses import asdict
@@ -167,9 +167,9 @@ class ScenarioTarget:
 
     # -- client side checks -----------------------------------------------------------
     def _spec_sets(self):
-        from .. import registry
-        from ..node_params import PLANT_NODE_PARAMS
-        from ..scenario import CONTROLLER_NODE_KEYS
+        from ..core import registry
+        from ..core.node_params import PLANT_NODE_PARAMS
+        from ..core.scenario import CONTROLLER_NODE_KEYS
         s = self.scenario
         pcls = registry.plant_class(s.plant.kind)
         sets = {'plant': {**_specs(pcls.PARAMS), **_specs(PLANT_NODE_PARAMS)},
@@ -218,7 +218,7 @@ class ScenarioTarget:
 
     def check_cell(self, params: dict, k: int):
         """Validate one cell's values with the components' parameter specs (no model built)."""
-        from ..params import ParameterError, coerce
+        from ..core.params import ParameterError, coerce
         s = self.scenario
         merged = {'plant': dict(s.plant.params), 'controller.model': dict(s.plant.params),
                   'controller': dict(s.controller.params) if s.controller else {},
@@ -259,14 +259,14 @@ class ScenarioTarget:
         s = apply_params(self.scenario, params)
         dt = s.dt
         if dt is None:
-            from .. import registry
+            from ..core import registry
             dt = registry.plant_class(s.plant.kind).default_dt
         probe = PROBE_STEPS * dt
-        from .. import registry
+        from ..core import registry
         plant = registry.plant_class(s.plant.kind)(**{k: v for k, v in s.plant.params.items() if k not in _node_keys()})
         if any(o.kind == 'imu' for o in plant.outputs(0.0, plant.initial_state()).values()):
             # the report computes Sperling only on records that resolve its 0.5 Hz band edge
-            from ...analysis.sperling import min_duration
+            from ..analysis.sperling import min_duration
             probe = max(probe, min_duration(0.5) + 0.1)
         s.duration = min(s.duration, probe)
         try:
@@ -277,10 +277,10 @@ class ScenarioTarget:
     # -- worker side ------------------------------------------------------------------
     @staticmethod
     def run_scenario(s) -> dict:
-        from ...analysis.report import build_report
-        from ...analysis.tracking import SeriesStore
-        from .. import scenario as scn
-        from ..sim import run
+        from ..analysis.report import build_report
+        from ..analysis.tracking import SeriesStore
+        from ..core import scenario as scn
+        from ..core.sim import run
         plant, ctrl, ref = scn.build(s)
         x0 = plant.initial_state()
         outs = plant.outputs(0.0, x0)
@@ -306,7 +306,7 @@ def _strip(exc) -> str:
 
 def warm_scenario(s):
     """Worker warm-up of a scenario study: its first steps (numba kernels loaded or compiled)."""
-    from .. import registry
+    from ..core import registry
     s = copy.deepcopy(s)
     dt = s.dt or registry.plant_class(s.plant.kind).default_dt
     s.duration = min(s.duration, PROBE_STEPS * dt)
@@ -379,7 +379,7 @@ class FunctionTarget:
         for n in required:
             if n not in given:
                 raise StudyError('params', f'{self.path} needs parameter {n!r} (in params or the grid)')
-        from ..params import ParameterError, coerce
+        from ..core.params import ParameterError, coerce
         for c in study.cells():
             for n, v in c.params.items():
                 if n in specs:
@@ -405,7 +405,7 @@ class FunctionTarget:
 
 def resolve_target(study):
     if study.scenario is not None:
-        from ..params import ParameterError
+        from ..core.params import ParameterError
         try:
             return ScenarioTarget(resolve_scenario(study.scenario))
         except StudyError:

@@ -38,33 +38,20 @@ from __future__ import annotations
 
 import copy
 import hashlib
-import inspect
 import itertools
 import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..params import ParameterError
+from ..core.params import ParameterError
+from .base import BOOK_COLUMNS, TIME_PARAMS, StudyError, signature_params  # noqa: F401 (re-exported)
 
 STUDY_FIELDS = ('study', 'description', 'scenario', 'function', 'params', 'grid', 'metrics', 'seed', 'plots',
                 'labels')
 BLOCK_FIELDS = ('product', 'zip', 'cells')
 SEED_FIELDS = ('param', 'from', 'base')
 PLOT_FIELDS = ('x', 'y', 'lines', 'facet')
-TIME_PARAMS = {'time.duration': 's', 'time.dt': 's'}
-#: bookkeeping columns of results.csv
-BOOK_COLUMNS = ('cell', 'seed', 'status', 'error', 'wall_s', 'cpu_s', 'worker')
-
-
-class StudyError(ParameterError):
-    """A refused study file or option; ``str()`` is one line naming the field."""
-
-    def __init__(self, field_name: str, message: str):
-        # command-line arguments (--out, STUDY) are named as argparse names them
-        ValueError.__init__(self, f'argument {field_name}: {message}' if field_name.startswith('--') or
-                            field_name.isupper() else f"study field '{field_name}': {message}")
-        self.name = field_name
 
 
 def _kind(v) -> str:
@@ -362,12 +349,12 @@ def parse(data, source: str = '', *, resolve: bool = True) -> Study:
 def load(path: str | Path) -> Study:
     """Read a study file (a path, or a name in config/studies/)."""
     import yaml
-    from ..scenario import resolve_config
+    from ..core.scenario import resolve_config
     try:
         p = resolve_config(path, 'studies')
     except ParameterError:
         import difflib
-        from ..scenario import config_dir
+        from ..core.scenario import config_dir
         names = sorted(q.stem for q in (config_dir() / 'studies').glob('*.yaml'))
         close = difflib.get_close_matches(Path(str(path)).stem, names, n=3, cutoff=0.4)
         hint = f'closest: {", ".join(close)}; ' if close else ''
@@ -379,17 +366,3 @@ def load(path: str | Path) -> Study:
         mark = getattr(exc, 'problem_mark', None)
         raise StudyError('study', f'{p}: not valid YAML' + (f' (line {mark.line + 1})' if mark else '')) from None
     return parse(data, str(p))
-
-
-def signature_params(fn) -> tuple[list[str], list[str], bool]:
-    """(all keyword names, names without default, takes **kw) of a batch function."""
-    sig = inspect.signature(fn)
-    names, required, var = [], [], False
-    for p in sig.parameters.values():
-        if p.kind == p.VAR_KEYWORD:
-            var = True
-        elif p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY):
-            names.append(p.name)
-            if p.default is p.empty:
-                required.append(p.name)
-    return names, required, var
