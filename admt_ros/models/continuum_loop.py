@@ -5,8 +5,10 @@ compiled kernels in the same order (``mass_bias``'s core, ``smbsc_law`` / ``fl_l
 ``circle_sample``, the integrator behind ``rosenbrock_advance`` / ``rk4_bounded_advance``, ``tip``,
 ``energy``) and fills the same
 ``SimResult``; only the Python glue between them is gone (test/test_continuum_loop.py compares
-the two). ``compile_loop`` returns None unless plant, law and reference all have a compiled
-form here, and ``core.sim.run`` then takes the Python loop.
+the two). :func:`admt_ros.models.continuum.compile_loop` builds a :class:`CompiledLoop` when
+plant, law and reference all have a compiled form here, else None, and ``core.sim.run`` then
+takes the Python loop. This module imports the kernels (:mod:`.continuum_kernels`) and the
+laws' kernels, never the plant classes: the classes use it, not the other way round.
 """
 from __future__ import annotations
 
@@ -16,21 +18,16 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from ..control.fl import FeedbackLinearization, fl_law
-from ..control.smbsc import SMBSC, smbsc_law
-from ..core.references import ConstantReference
+from ..control.fl import fl_law
+from ..control.smbsc import smbsc_law
 from ..core.sim import SimResult, t_of
-from .continuum import (ROS34PW2_T, RK4_SAFETY, CircleReference, ContinuumArm, ContinuumDynamics, PointToPoint,
-                        _mass_bias_core, _rk4_bounded_advance_wk, _rk4_work, _ros_work, _rosenbrock_advance_wk,
-                        circle_sample, energy, tip)
+from .continuum_kernels import (ROS34PW2_T, RK4_SAFETY, _mass_bias_core, _rk4_bounded_advance_wk, _rk4_work, _ros_work,
+                                _rosenbrock_advance_wk, circle_sample, energy, tip)
 
 LAW_NONE, LAW_SMBSC, LAW_FL = 0, 1, 2
 REF_NONE, REF_CONST, REF_CIRCLE = 0, 1, 2
 INTEG_ROSENBROCK, INTEG_RK4 = 0, 1
 STEP_ERROR = 'continuum state became non-finite or the mass matrix lost positive definiteness'
-# instance attributes that would make an object differ from its class's compiled form
-_OVERRIDES = {'step', 'advance', 'measure', 'outputs', 'joint_efforts', 'applied_effort', 'diagnostics',
-              'input_joints', 'command_names', 'compute', 'reset', 'mass_and_bias', 'mass_bias', '__call__'}
 
 
 def _dependency_key():
@@ -38,9 +35,9 @@ def _dependency_key():
     the file that defines a function, so _run closes over this key (numba hashes closure
     contents into its cache index) and an edit to a kernel's module recompiles the loop."""
     from ..control import fl, smbsc
-    from . import continuum
+    from . import continuum_kernels
     h = hashlib.sha256()
-    for mod in (continuum, smbsc, fl):
+    for mod in (continuum_kernels, smbsc, fl):
         h.update(Path(mod.__file__).read_bytes())
     return int.from_bytes(h.digest()[:7], 'little')
 
@@ -132,15 +129,6 @@ def _make_run(dep_key):
 _run = _make_run(_dependency_key())
 
 
-def _plain(obj, cls):
-    return type(obj) is cls and not (_OVERRIDES & set(vars(obj)))
-
-
-def _model_args(arm):
-    m, I, k1, s0, k2, c1, c2 = arm._arr
-    return m, I, k1, s0, k2, c1, c2, arm._g, arm._damp
-
-
 class CompiledLoop:
     """The closed loop of one (plant, law, reference) triple; ``run`` mirrors ``simulate``."""
 
@@ -196,54 +184,3 @@ class CompiledLoop:
                          qdd_ref=QDDR[cut] if has_ref else None, outputs=outputs, ref_task=ref_task,
                          diagnostics={'energy_j': EN[cut]} if record_diagnostics else {}, error=error,
                          command_names=tuple(p.command_names()))
-
-
-def compile_loop(plant, controller, reference):
-    """A CompiledLoop for (plant, controller, reference), or None if one of them has no compiled form."""
-    if not _plain(plant, ContinuumArm):
-        return None
-    N = len(plant.joint_names)
-    no_gain = np.zeros(N)
-    gains = (0.0, 0.0, 0.0, 2.0, 0)
-    model = _model_args(plant)
-    kp = kd = no_gain
-    if controller is None:
-        law = LAW_NONE
-    elif _plain(controller, SMBSC) or _plain(controller, FeedbackLinearization):
-        dyn = controller.model
-        if not (_plain(dyn, ContinuumDynamics) and _plain(dyn.arm, ContinuumArm) and dyn.arm.n == plant.n):
-            return None
-        model = _model_args(dyn.arm)
-        if isinstance(controller, SMBSC):
-            law = LAW_SMBSC
-            gains = (float(controller.k1), float(controller.k2), float(controller.dbar), float(controller.gexp),
-                     int(controller._mode_id))
-        else:
-            law = LAW_FL
-            kp, kd = np.asarray(controller.kp, float), np.asarray(controller.kd, float)
-    else:
-        return None
-    c3 = c4 = np.zeros(3)
-    circ = (0.0, 0.0, 0.0, 0.0)
-    ree = None
-    rq = np.zeros(N)
-    if reference is None:
-        ref = REF_NONE
-    elif _plain(reference, CircleReference):
-        ref = REF_CIRCLE
-        rq, c3, c4 = reference._q, reference._c3, reference._c4
-        circ = (float(reference._w), float(reference._r), float(reference._cx), float(reference._cz))
-        ree = np.zeros(3)
-    elif _plain(reference, PointToPoint) or _plain(reference, ConstantReference):
-        s = reference(0.0)
-        if len(s.q) != N or np.any(s.qd) or np.any(s.qdd):
-            return None
-        ref = REF_CONST
-        rq = np.array(s.q, float)
-        if 'end_effector_reference' in s.task:
-            ree = np.array(s.task['end_effector_reference'].values, float)
-        if set(s.task) - {'end_effector_reference'}:
-            return None
-    else:
-        return None
-    return CompiledLoop(plant, law, model, gains, kp, kd, ref, rq, c3, c4, circ, ree)
