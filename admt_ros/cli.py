@@ -16,7 +16,7 @@ COMMANDS = {
     'list': ('admt_ros.scenario_cli', 'list the shipped scenarios with their descriptions'),
     'run': ('admt_ros.harness_cli', 'run a scenario as a ROS graph (lockstep or realtime)'),
     'analyze': ('admt_ros.analysis.cli', 'tracking MSE / Sperling / four-bar analysis of a bag'),
-    'replay': ('admt_ros.bag.replay_cli', 'replay a recorded bag onto the ROS graph'),
+    'replay': ('admt_ros.replay_cli', 'replay a recorded bag onto the ROS graph'),
     'bag': ('admt_ros.bag.bag_cli', 'bag utilities (info, reindex, convert)'),
     'synth': ('admt_ros.synthesis.cli', 'mechanism synthesis (four-bar function generation)'),
     'draw': ('admt_ros.analysis.draw', "PNG of a plant's MarkerArray drawing at chosen times (no RViz needed)"),

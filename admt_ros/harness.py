@@ -134,12 +134,6 @@ def _num_list(v):
     return v
 
 
-def _msg_class(type_name: str):
-    import importlib
-    pkg, _, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{pkg}.msg'), name)
-
-
 # ----------------------------------------------------------------------------- observer
 
 class _Observer:
@@ -150,7 +144,7 @@ class _Observer:
     """
 
     def __init__(self, node, spec: graph_mod.Graph, topics):
-        from .ros.msgs import QOS, PublishedCounts
+        from .ros.msgs import QOS, PublishedCounts, message_class
         self.node = node
         self.spec = spec
         self.reported = PublishedCounts()
@@ -159,7 +153,7 @@ class _Observer:
         self.subs = []
         for topic in topics:
             cb = self._diag if topic == '/diagnostics' else self.raw[topic].append
-            self.subs.append(node.create_subscription(_msg_class(spec.topics[topic][0]), topic, cb, QOS, raw=True))
+            self.subs.append(node.create_subscription(message_class(spec.topics[topic][0]), topic, cb, QOS, raw=True))
 
     def _diag(self, data):
         from diagnostic_msgs.msg import DiagnosticArray
@@ -182,9 +176,11 @@ class _Observer:
 def decode_raw(spec: graph_mod.Graph, raw: dict) -> dict:
     """topic -> [(stamp_ns, msg)] from raw CDR payloads (stamp -1 for a type without one)."""
     from rclpy.serialization import deserialize_message
+
+    from .ros.msgs import message_class
     out = {}
     for topic, blobs in raw.items():
-        cls = _msg_class(spec.topics[topic][0])
+        cls = message_class(spec.topics[topic][0])
         lst = []
         for b in blobs:
             msg = deserialize_message(b, cls)

@@ -16,6 +16,7 @@ harness should see is published before it listens (docs/conventions.md, start-up
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 from . import registry
@@ -25,6 +26,19 @@ from . import scenario as scn
 OUTPUT_TYPE_NAMES = {'point': 'geometry_msgs/msg/PointStamped', 'pose': 'geometry_msgs/msg/PoseStamped',
                      'imu': 'sensor_msgs/msg/Imu', 'vector': 'sensor_msgs/msg/JointState'}
 JOINT_STATE = 'sensor_msgs/msg/JointState'
+# ROS 2 topic names: alphanumerics, '_', '/', '~' and '{}' substitutions (rcl's validation)
+_TOPIC = re.compile(r'^[~/A-Za-z_{][A-Za-z0-9_/{}~]*$')
+
+
+def check_topic(option: str, name: str) -> str:
+    """``name`` if it is a valid ROS topic name, else a one-line ParameterError naming ``option``
+    (``admt-ros replay`` and the bag player check topics, remaps, step and ack names with it)."""
+    from .params import ParameterError
+    if not isinstance(name, str) or not _TOPIC.match(name) or '//' in name or \
+            (len(name) > 1 and name.endswith('/')):
+        raise ParameterError(option, f'{name!r} is not a valid ROS topic name (letters, digits, '
+                             "'_' and '/'; no spaces or quotes)")
+    return name
 
 
 @dataclass

@@ -9,7 +9,6 @@ SIGINT/SIGTERM) the final report is written to ``report`` (JSON) and ``markdown`
 """
 from __future__ import annotations
 
-import importlib
 import sys
 import time
 from pathlib import Path
@@ -55,15 +54,14 @@ class AnalysisNode(Node):
 
     def _discover(self):
         want = set(self.cfg['topics'])
-        from .msgs import QOS
+        from .msgs import QOS, message_class
         for name, types in self.get_topic_names_and_types():
             if name in self.subs or (want and name not in want):
                 continue
             ty = types[0]
             if ty not in SUPPORTED:
                 continue
-            pkg, _, cls_name = ty.partition('/msg/')
-            cls = getattr(importlib.import_module(f'{pkg}.msg'), cls_name)
+            cls = message_class(ty)
             self.subs[name] = self.create_subscription(cls, name, self._cb(name, ty), QOS)
 
     def _cb(self, topic, ty):

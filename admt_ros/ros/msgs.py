@@ -6,6 +6,8 @@ in rclpy, refilling one ~0.4 us, and ``publish`` serialises synchronously, so re
 from __future__ import annotations
 
 import array
+import functools
+import importlib
 import math
 import struct
 
@@ -30,6 +32,25 @@ QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.K
 
 OUTPUT_TYPES = {'point': PointStamped, 'pose': PoseStamped, 'imu': Imu, 'vector': JointState}
 assert {k: f'{v.__module__.split(".")[0]}/msg/{v.__name__}' for k, v in OUTPUT_TYPES.items()} == OUTPUT_TYPE_NAMES
+
+
+@functools.lru_cache(maxsize=None)
+def message_class(type_name: str) -> type:
+    """The rclpy message class of a type name ('pkg/msg/Type' or 'pkg/Type'), as the graph and
+    a bag's metadata spell it. One lookup for the harness, recorder, player and analysis node;
+    LookupError (one line naming the type) for a malformed name, a service or action type, or
+    a package or type this process cannot import."""
+    from ..bag.msgdefs import split_type
+    pkg, ns, name = split_type(type_name)      # DefinitionNotFound (a LookupError) if malformed
+    if ns != 'msg':
+        raise LookupError(f'{type_name} is not a message type')
+    try:
+        cls = getattr(importlib.import_module(f'{pkg}.msg'), name)
+    except (ImportError, AttributeError) as exc:
+        raise LookupError(f'unknown message type {type_name!r} ({exc})') from None
+    if not isinstance(cls, type):
+        raise LookupError(f'unknown message type {type_name!r}')
+    return cls
 
 
 def dbl(a) -> array.array:

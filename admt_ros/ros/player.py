@@ -15,7 +15,6 @@ paused).
 """
 from __future__ import annotations
 
-import importlib
 import sys
 import threading
 import time
@@ -46,14 +45,6 @@ PARAMS = (
 )
 
 
-def _msg_class(type_name):
-    from ..bag.msgdefs import split_type
-    pkg, ns, name = split_type(type_name)           # DefinitionNotFound for a malformed name
-    if ns != 'msg':
-        raise LookupError(f'{type_name} is not a message type')
-    return getattr(importlib.import_module(f'{pkg}.msg'), name)
-
-
 def _stamp_of(data: bytes) -> int:
     sec = int.from_bytes(data[4:8], 'little', signed=True)
     return sec * 1_000_000_000 + int.from_bytes(data[8:12], 'little')
@@ -81,7 +72,7 @@ class BagPlayer(Node):
         for p in self.reader.problems:
             self.get_logger().warning(p)
         self.cfg = cfg
-        from ..bag.replay_cli import check_topic
+        from ..core.graph import check_topic
         names = list(self.reader.topics)
         have = ', '.join(sorted(names))
         remap = {}
@@ -106,13 +97,13 @@ class BagPlayer(Node):
                                  f'{", ".join(sorted(names))}')
         if cfg['ack_topic']:
             check_topic('ack_topic', cfg['ack_topic'])
-        from .msgs import QOS
+        from .msgs import QOS, message_class
         self.pubs = {}
         for t in names:
             ty = self.reader.topics[t].type
             try:
-                cls = _msg_class(ty)
-            except Exception:                 # noqa: BLE001 - any bad type name in a bag: skip it
+                cls = message_class(ty)
+            except LookupError:               # any bad type name in a bag: skip it
                 self.get_logger().warning(f'{t}: unknown message type {ty!r}, skipped')
                 continue
             try:
@@ -170,10 +161,10 @@ class BagPlayer(Node):
         t = self.cfg['ack_topic']
         for name, types in self.get_topic_names_and_types():
             if name == t:
-                from .msgs import QOS
+                from .msgs import QOS, message_class
                 try:
-                    cls = _msg_class(types[0])
-                except Exception:             # noqa: BLE001 - a type this process cannot import
+                    cls = message_class(types[0])
+                except LookupError:           # a type this process cannot import
                     cls = None
                 self._ack_timer.cancel()
                 if cls is None or 'header' not in cls.get_fields_and_field_types():

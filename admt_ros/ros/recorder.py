@@ -206,11 +206,10 @@ class BagRecorder(Node):
             self._timer.cancel()
 
     def _subscribe(self, topic, type_name):
-        pkg, _, name = type_name.partition('/msg/')
+        from .msgs import message_class
         try:
-            import importlib
-            cls = getattr(importlib.import_module(f'{pkg}.msg'), name)
-        except (ImportError, AttributeError):
+            cls = message_class(type_name)
+        except LookupError:
             self.get_logger().warning(f'{topic}: unknown message type {type_name}, not recorded')
             self.subs[topic] = None
             return

@@ -6,20 +6,9 @@ exit 2) and passed to the node JSON-quoted, so no name can break the parameter p
 from __future__ import annotations
 
 import json
-import re
-from ..core.cliargs import int_range, non_negative, positive
 
-# ROS 2 topic names: alphanumerics, '_', '/', '~' and '{}' substitutions (rcl's validation)
-_TOPIC = re.compile(r'^[~/A-Za-z_{][A-Za-z0-9_/{}~]*$')
-
-
-def check_topic(option: str, name: str) -> str:
-    from ..core.params import ParameterError
-    if not isinstance(name, str) or not _TOPIC.match(name) or '//' in name or \
-            (len(name) > 1 and name.endswith('/')):
-        raise ParameterError(option, f'{name!r} is not a valid ROS topic name (letters, digits, '
-                             "'_' and '/'; no spaces or quotes)")
-    return name
+from .core.cliargs import int_range, non_negative, positive
+from .core.graph import check_topic
 
 
 def add_arguments(p):
@@ -44,8 +33,8 @@ def _list(v):
 
 
 def run(args) -> int:
-    from ..core.params import ParameterError
-    from ..ros.player import main
+    from .core.params import ParameterError
+    from .ros.player import main
     for t in args.topic:
         check_topic('--topic', t)
     for r in args.remap:
