@@ -1,4 +1,4 @@
-"""README.md and docs/parameters.md are what docs/scripts/build_readme.py generates."""
+"""README.md, docs/parameters.md and docs/scenarios.md are what docs/scripts/build_readme.py generates."""
 import importlib.util
 from pathlib import Path
 

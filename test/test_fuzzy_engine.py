@@ -163,9 +163,11 @@ def test_controller_gains_per_joint_and_errors():
     np.testing.assert_allclose(u, np.array([400.0, 200.0, 100.0]) * eng([0.1] * 3, [0.0] * 3))
     assert np.all(u < 0)
     with pytest.raises(ParameterError, match="'u_gain'"):
-        MamdaniFuzzy(3, u_gain=[1.0, 2.0])
+        MamdaniFuzzy(3, e_gain=[1.0], de_gain=[1.0], u_gain=[1.0, 2.0])
     with pytest.raises(ParameterError, match="'sigma_in'"):
-        MamdaniFuzzy(3, sigma_in=0.0)
+        MamdaniFuzzy(3, e_gain=[1.0], de_gain=[1.0], u_gain=[1.0], sigma_in=0.0)
+    with pytest.raises(ParameterError, match="'e_gain': the fuzzy law has no default gains for this plant"):
+        MamdaniFuzzy(3)         # no plant's tuning is borrowed
 
 
 def test_fuzzy_drives_the_continuum_arm():

@@ -208,13 +208,16 @@ class MamdaniFuzzy(ControlLaw):
 
     kind = 'fuzzy'
     needs_model = False
+    # the scalings depend on the plant's units and loads: no plant-independent default
+    PLANT_GAINS = ('e_gain', 'de_gain', 'u_gain')
+    GAINS_FOR = {'prr3': {'e_gain': [100.0], 'de_gain': [1.0], 'u_gain': [400.0]}}   # config/fuzzy.yaml
     PARAMS = (
-        Param('e_gain', [100.0], 'input scaling of e = q - q_d (1 or one per joint); |ke e| >= 1 saturates',
-              '1/m or 1/rad', 'float_array', min=0.0, exclusive_min=True),
-        Param('de_gain', [1.0], "input scaling of e' (1 or one per joint)", 's/m or s/rad', 'float_array',
-              min=0.0, exclusive_min=True),
-        Param('u_gain', [400.0], 'output gain: effort at normalised output 1 (1 or one per joint)', 'N or N m',
-              'float_array', min=0.0),
+        Param('e_gain', [], 'input scaling of e = q - q_d (1 or one per joint); |ke e| >= 1 saturates '
+              '(no default except on the 3PRR: 100)', '1/m or 1/rad', 'float_array', min=0.0, exclusive_min=True),
+        Param('de_gain', [], "input scaling of e' (1 or one per joint; no default except on the 3PRR: 1)",
+              's/m or s/rad', 'float_array', min=0.0, exclusive_min=True),
+        Param('u_gain', [], 'output gain: effort at normalised output 1 (1 or one per joint; no default except '
+              'on the 3PRR: 400)', 'N or N m', 'float_array', min=0.0),
         Param('sigma_in', SIG_IN, 'width of the five Gaussian input sets (default: neighbours cross at 0.5)', '',
               'float', min=0.0, exclusive_min=True),
         Param('sigma_out', SIG_OUT, 'width of the nine Gaussian output sets (default: neighbours cross at 0.5)', '',

@@ -251,6 +251,11 @@ class ControlLaw(Configurable):
     """
 
     needs_model: ClassVar[bool] = False
+    # gains whose values only make sense for one plant (their Param default is []): a law built
+    # without them refuses to start, naming them, instead of borrowing another plant's tuning
+    PLANT_GAINS: ClassVar[tuple[str, ...]] = ()
+    # plant kind -> {gain: value}: tuned values for a plant, the defaults on that plant only
+    GAINS_FOR: ClassVar[dict] = {}
 
     def __init__(self, n: int, model: JointDynamics | None = None, **params):
         super().__init__(**params)
@@ -258,6 +263,19 @@ class ControlLaw(Configurable):
         self.model = model
         if self.needs_model and model is None:
             raise ValueError(f'{self.kind} needs a joint-space model of the plant')
+        missing = [g for g in self.PLANT_GAINS if len(np.atleast_1d(self.params[g])) == 0]
+        if missing:
+            from .params import ParameterError
+            known = f' (tuned defaults exist for: {", ".join(self.GAINS_FOR)})' if self.GAINS_FOR else ''
+            raise ParameterError(missing[0], f'the {self.kind} law has no default gains for this plant: give '
+                                 f'{", ".join(self.PLANT_GAINS)} (one value, or one per input){known}')
+
+    @classmethod
+    def params_for(cls, plant_kind: str) -> tuple[Param, ...]:
+        """PARAMS with the gains tuned for ``plant_kind`` (GAINS_FOR) as their defaults."""
+        import dataclasses
+        tuned = cls.GAINS_FOR.get(plant_kind, {})
+        return tuple(dataclasses.replace(p, default=tuned[p.name]) if p.name in tuned else p for p in cls.PARAMS)
 
     def reset(self) -> None:
         pass

@@ -97,7 +97,7 @@ class ControllerNode(Node):
         self._model = self.plant.joint_dynamics() if law_cls.needs_model else None
         if law_cls.needs_model and self._model is None:
             raise ParameterError('plant', f'{law_kind} needs a joint-space model; {plant_kind!r} provides none')
-        self._law_values = declare(self, law_cls.PARAMS, read_only=False)
+        self._law_values = declare(self, law_cls.params_for(plant_kind), read_only=False)  # this plant's tuned gains
         self.law = self._build_law(self._law_values)
         refuse_undeclared(self, name)
         # warm up (compiled kernels load on first call) before the handshake can succeed

@@ -41,3 +41,16 @@ def bag_player(argv=None):
 def analysis_node(argv=None):
     from .analysis_node import main
     return main(argv)
+
+
+def __getattr__(name):
+    """``<kind>_plant`` / ``<kind>_controller`` of a kind a plugin registered ($ADMT_ROS_PLUGINS):
+    the harness starts such nodes as ``python -c 'from admt_ros.ros.entry import <name>'``."""
+    from ..core import registry
+    for suffix, table, make in (('_plant', 'PLANTS', _plant), ('_controller', 'CONTROLLERS', _controller)):
+        if name.endswith(suffix):
+            registry.load_plugins()
+            kind = name[:-len(suffix)]
+            if kind in getattr(registry, table):
+                return make(kind)
+    raise AttributeError(name)

@@ -10,6 +10,9 @@ with links relative to docs/readme/; they are rewritten relative to the reposito
 docs/parameters.md = every parameter table, generated from the Param specs of the plant node,
 each plant, reference and controller (docs/scripts/param_tables.py).
 
+docs/scenarios.md = every scenario field, from the tables the scenario loader checks against
+(admt_ros.core.scenario.SCENARIO_FIELDS ...) and the registry.
+
 The full user guides (commands, topics, reproduction and benchmark tables) are hand-written
 pages under docs/guide/; paper notes and derivations are docs/<topic>.md.
 """
@@ -69,6 +72,12 @@ def parameters_page():
             + buf.getvalue().replace('#### ', '## '))
 
 
+def scenarios_page():
+    sys.path.insert(0, str(ROOT))
+    from admt_ros.core.scenario import reference_markdown
+    return reference_markdown()
+
+
 def docs_index():
     rows = ['## Documentation', '']
 
@@ -97,7 +106,8 @@ def build() -> dict:
     parts += [scenarios(), docs_index()]
     head, body = parts[0].split('\n', 1)
     return {ROOT / 'README.md': head + '\n' + GENERATED + '\n' + body + '\n' + '\n'.join(parts[1:]),
-            ROOT / 'docs' / 'parameters.md': parameters_page()}
+            ROOT / 'docs' / 'parameters.md': parameters_page(),
+            ROOT / 'docs' / 'scenarios.md': scenarios_page()}
 
 
 def main():
