@@ -16,6 +16,7 @@ COMMANDS = {
     'list': ('admt_ros.scenario_cli', 'list the shipped scenarios with their descriptions'),
     'run': ('admt_ros.harness_cli', 'run a scenario as a ROS graph (lockstep or realtime)'),
     'analyze': ('admt_ros.analysis.cli', 'tracking MSE / Sperling / four-bar analysis of a bag'),
+    'compare': ('admt_ros.compare_cli', 'recorded runs side by side: metrics table, overlay and difference plots'),
     'replay': ('admt_ros.replay_cli', 'replay a recorded bag onto the ROS graph'),
     'bag': ('admt_ros.bag.bag_cli', 'bag utilities (info, reindex, convert)'),
     'synth': ('admt_ros.synthesis.cli', 'mechanism synthesis (four-bar function generation)'),
