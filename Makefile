@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export MPLBACKEND ?= Agg
 
-.PHONY: setup demo test bench clean
+.PHONY: setup ros2-tools demo test bench clean
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -22,10 +22,20 @@ $(VENV)/.stamp: $(BIN)/python requirements.txt requirements-test.txt setup.py se
 
 setup: $(VENV)/.stamp
 
+# The ROS 2 command-line tools (ros2 launch/param/service/topic, launch_ros) are not on PyPI:
+# where ../shared/ros2-tools holds them as wheels, install them into .venv (once: a venv that
+# already imports them is left alone; that folder may be read-only). A full ROS 2 install has
+# them already; without either, the tests that run them skip (test/test_ros2_tools.py).
+ROS2_TOOLS ?= ../shared/ros2-tools
+ros2-tools: setup
+	@if [ -x $(ROS2_TOOLS)/install.sh ] && ! { [ -x $(BIN)/ros2 ] && \
+	    $(BIN)/python -c 'import ros2cli, ros2launch, ros2param, launch_ros' 2>/dev/null; }; then \
+	  $(ROS2_TOOLS)/install.sh $(VENV); fi
+
 demo: setup
 	$(BIN)/admt-ros reproduce continuum --json out/continuum.json --plots out/plots
 
-test: setup
+test: setup ros2-tools
 	$(BIN)/python -m pytest -q test
 
 bench: setup

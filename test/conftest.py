@@ -18,3 +18,14 @@ def ros_domain():
     from admt_ros.harness import ros_domain as _domain
     with _domain() as domain_id:
         yield domain_id
+
+
+@pytest.fixture(scope='session')
+def ros2_ws(tmp_path_factory):
+    """One `colcon build --symlink-install` of this checkout, shared by every test that runs the
+    real ros2 tools (test/ros2_ws.py); skips with one line where the tools are not installed."""
+    from ros2_ws import Workspace, tools_missing
+    why = tools_missing()
+    if why:
+        pytest.skip(why)
+    return Workspace(tmp_path_factory.mktemp('colcon_ws')).build()

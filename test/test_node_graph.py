@@ -193,7 +193,7 @@ def test_runtime_parameters_set_take_effect_or_are_refused(ros_domain):
         assert r.successful, r.reason
         assert ctrl.reference is not ref0 and list(ctrl.reference(1.0).q) == [0.5] * 8
         r = set_(cset, arr('reference.target', [0.5] * 3))
-        assert not r.successful and r.reason.startswith("parameter 'target': must have 8 elements")
+        assert not r.successful and r.reason.startswith("parameter 'reference.target': must have 8 elements")
         r = set_(pset, dbl('dt', -1.0))
         assert not r.successful and 'read-only' in r.reason
         r = set_(pset, st('time_mode', 'foo'))
@@ -226,9 +226,9 @@ def _run(cmd, timeout=120, **kw):
                                                 "did you mean 'gravity'?"),
     ('fl_controller', ['-p', 'reference:=point_to_point', '-p', 'reference.radius:=2.0'],
      "parameter 'reference.radius': unknown parameter for fl_controller"),
-    ('fuzzy_controller', ['-p', 'plant:=prr3', '-p', 'reference:=eq21'], "parameter 'offset': reference unreachable"),
+    ('fuzzy_controller', ['-p', 'plant:=prr3', '-p', 'reference:=eq21'], "parameter 'reference.offset': reference unreachable"),
     ('fuzzy_controller', ['-p', 'plant:=prr3', '-p', 'reference.amplitude:=5.0'],
-     "parameter 'amplitude': reference unreachable at t="),
+     "parameter 'reference.amplitude': reference unreachable at t="),
 ])
 def test_startup_refusals_in_one_line(ros_domain, node, args, needle):
     p = _run(node_command(node) + ['--ros-args'] + args)

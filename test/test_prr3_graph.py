@@ -42,7 +42,7 @@ def test_smbsc_on_reduced_model_graph_matches_batch_subprocess():
 @pytest.mark.parametrize('node,args,needle', [
     ('prr3_plant', ['-p', 'branches:=[1, 1, 1]'], "parameter 'branches': legs 2 and 3 must be in opposite branches"),
     ('fuzzy_controller', ['-p', 'plant:=prr3', '-p', 'reference:=rehab', '-p', 'reference.height:=0.7'],
-     "parameter 'amplitude': reference unreachable at t=0.0000 s"),
+     "parameter 'reference.amplitude': reference unreachable at t=0.0000 s"),
 ])
 def test_bad_input_exits_with_one_line(ros_domain, node, args, needle):
     import subprocess

@@ -31,9 +31,17 @@ class ParameterError(ValueError):
 
     def __init__(self, name: str, message: str):
         self.name = name
+        self.detail = message
         # a command-line flag ('--out') or positional ('SCENARIO') is named as argparse names it
         super().__init__(f'argument {name}: {message}' if name.startswith('--') or name.isupper()
                          else f"parameter '{name}': {message}")
+
+    def prefixed(self, prefix: str, names=None) -> 'ParameterError':
+        """The same error under the node's dotted name (``radius`` -> ``reference.radius``) when
+        it names one of ``names`` (all when None); else itself."""
+        if names is not None and self.name not in names:
+            return self
+        return ParameterError(prefix + self.name, self.detail)
 
 
 @dataclass(frozen=True)
@@ -186,6 +194,17 @@ def flatten(d: Mapping, prefix: str = '') -> dict:
     return out
 
 
+def _yaml_load(text: str):
+    """yaml.safe_load, plus the ``!!python/tuple`` tag (read as a list): launch_ros writes the
+    list values of a node's ``parameters`` dict so, and rcl reads such a file."""
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+    Loader.add_constructor('tag:yaml.org,2002:python/tuple', lambda ld, node: ld.construct_sequence(node))
+    return yaml.load(text, Loader=Loader)  # noqa: S506 - a SafeLoader with one more sequence tag
+
+
 def load_params_yaml(path: str | Path, node_name: str | None = None) -> dict:
     """Read a ROS 2 params file; return the flattened ``ros__parameters`` for a node.
 
@@ -196,7 +215,7 @@ def load_params_yaml(path: str | Path, node_name: str | None = None) -> dict:
 
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        data = _yaml_load(path.read_text()) or {}
     except FileNotFoundError:
         raise ParameterError('params_file', f'file not found: {path}') from None
     except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:

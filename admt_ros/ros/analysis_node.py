@@ -132,7 +132,7 @@ def main(argv=None) -> int:
                   + (f'; report {n.cfg["report"]}' if n.cfg['report'] else ''), flush=True)
         return rc
 
-    return run_node(AnalysisNode, 'analysis_node', argv, after=report)
+    return run_node(AnalysisNode, 'analysis_node', argv, after=report, help_sections=[('parameters', PARAMS, '')])
 
 
 if __name__ == '__main__':

@@ -57,6 +57,30 @@ def plant_from_args(args, node_name: str, default: str = 'continuum') -> str:
     return plant if plant in registry.PLANTS else default
 
 
+def head_params(plant_kind: str = 'continuum') -> tuple:
+    """plant, reference and joints: they decide which other parameters the node has."""
+    plant_cls = registry.plant_class(plant_kind)
+    refs = registry.reference_kinds(plant_kind)
+    default_ref = next(iter(plant_cls.REFERENCES), 'constant')
+    return (Param('plant', 'continuum', 'plant kind this controller drives', '', 'str', choices=tuple(registry.PLANTS)),
+            Param('reference', default_ref, 'reference kind', '', 'str', choices=tuple(refs)),
+            Param('joints', [], 'joints the law acts on, one per input (empty: every joint, in order); '
+                  'lets a model-free law drive a plant whose inputs do not pair with its joints', '', 'str_array'))
+
+
+def help_sections(law_kind: str, plant_kind: str):
+    """--help of a controller node: its parameters for this plant kind."""
+    law = registry.controller_class(law_kind)
+    out = [('node parameters (plant, reference and joints decide the others)',
+            head_params(plant_kind) + CONTROLLER_NODE_PARAMS, ''), (f'{law_kind} law parameters (ros2 param set applies them)', law.PARAMS, '')]
+    for ref, _ in registry.reference_kinds(plant_kind).items():
+        out.append((f'reference.* with reference:={ref} (ros2 param set applies them)',
+                    registry.reference_class(plant_kind, ref).PARAMS, 'reference.'))
+    out.append((f"model.*: the controller's own {plant_kind} model, every parameter of `ros2 run admt_ros "
+                f"{plant_kind}_plant --help` (read-only)", (), ''))
+    return out
+
+
 class ControllerNode(Node):
     def __init__(self, law_kind: str, node_name: str | None = None, namespace: str | None = None, **node_kw):
         name = node_name or f'{law_kind}_controller'
@@ -67,14 +91,10 @@ class ControllerNode(Node):
             namespace = f'/{kind}'
         super().__init__(name, namespace=namespace, **node_kw)
         self._guard = NameGuard(self, self._refuse)   # first: see NameGuard.configure
-        head = (Param('plant', 'continuum', 'plant kind this controller drives', '', 'str', choices=tuple(registry.PLANTS)),)
+        head = head_params()[:1]
         plant_kind = validate(head, declare(self, head, read_only=True), where=name)['plant']
         plant_cls = registry.plant_class(plant_kind)
-        refs = registry.reference_kinds(plant_kind)
-        default_ref = next(iter(plant_cls.REFERENCES), 'constant')
-        head2 = (Param('reference', default_ref, 'reference kind', '', 'str', choices=tuple(refs)),
-                 Param('joints', [], 'joints the law acts on, one per input (empty: every joint, in order); '
-                       'lets a model-free law drive a plant whose inputs do not pair with its joints', '', 'str_array'))
+        head2 = head_params(plant_kind)[1:]
         cfg = validate(head2, declare(self, head2, read_only=True), where=name)
         cfg.update(validate(CONTROLLER_NODE_PARAMS, declare(self, CONTROLLER_NODE_PARAMS, read_only=True), where=name))
         self.cfg = cfg
@@ -82,8 +102,11 @@ class ControllerNode(Node):
         # the controller's own plant model: plant defaults + model.* overrides, masses scaled
         from .node_util import overrides_with_prefix
         model_over = overrides_with_prefix(self, 'model.')
-        plant_params = controller_model_params({}, model_over, cfg['model_mass_scale'], plant_cls)
-        self.plant = plant_cls(**plant_params)
+        try:
+            plant_params = controller_model_params({}, model_over, cfg['model_mass_scale'], plant_cls)
+            self.plant = plant_cls(**plant_params)
+        except ParameterError as exc:       # name the node's parameter: model.mass, not mass
+            raise exc.prefixed('model.', {p.name for p in plant_cls.PARAMS}) from None
         for pname, v in plant_params.items():
             if isinstance(v, (list, tuple)) and not v:
                 continue
@@ -144,8 +167,11 @@ class ControllerNode(Node):
 
     # ------------------------------------------------------------------ building
     def _build_reference(self, values):
-        ref = self._ref_cls(self.plant, **values)
-        ref.check(self.cfg['reference_horizon'])     # the batch path's reachability check
+        try:
+            ref = self._ref_cls(self.plant, **values)
+            ref.check(self.cfg['reference_horizon'])     # the batch path's reachability check
+        except ParameterError as exc:       # name the node's parameter: reference.radius, not radius
+            raise exc.prefixed('reference.', {p.name for p in self._ref_cls.PARAMS}) from None
         return ref
 
     def _build_law(self, values):
@@ -380,6 +406,7 @@ def _read_only(name):
 
 def main(kind: str, argv=None) -> int:
     args = sys.argv if argv is None else [sys.argv[0]] + list(argv)
-    ns = '/' + plant_from_args(args, f'{kind}_controller')
+    plant = plant_from_args(args, f'{kind}_controller')
     return kind_main(kind, 'controller', registry.controller_class,
-                     lambda k: ControllerNode(k, namespace=ns), argv)
+                     lambda k: ControllerNode(k, namespace='/' + plant), argv,
+                     help_sections=lambda: help_sections(kind, plant))

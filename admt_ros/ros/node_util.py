@@ -32,18 +32,53 @@ def descriptor(p: Param, dynamic: bool = True, read_only: bool | None = None) ->
                                dynamic_typing=dynamic)
 
 
+_SCALAR_TYPES = {'float': Parameter.Type.DOUBLE, 'float_array': Parameter.Type.DOUBLE_ARRAY}
+
+
+def as_declared_type(p: Param | None, prm: Parameter) -> Parameter:
+    """``prm`` with the type of its spec: an integer given to a float parameter (``-p k1:=3``,
+    ``ros2 param set ... k1 3``, a params file's ``k1: 3``) becomes a double, so the parameter keeps
+    its type (a later ``ros2 param set k1 2.5`` is not refused, a dump restarts the same node)."""
+    if p is None:
+        return prm
+    v = prm.value
+    if p.type == 'float' and prm.type_ == Parameter.Type.INTEGER:
+        return Parameter(prm.name, Parameter.Type.DOUBLE, float(v))
+    if p.type == 'float_array' and prm.type_ == Parameter.Type.INTEGER_ARRAY:
+        return Parameter(prm.name, Parameter.Type.DOUBLE_ARRAY, [float(x) for x in v])
+    return prm
+
+
+def _specs_of(node) -> dict:
+    """Full parameter name -> Param of every declare() on this node; the first call installs the
+    pre-set callback that keeps float parameters doubles (``as_declared_type``)."""
+    specs = getattr(node, '_admt_param_specs', None)
+    if specs is None:
+        specs = node._admt_param_specs = {}
+        node.add_pre_set_parameters_callback(lambda params: [as_declared_type(specs.get(q.name), q) for q in params])
+    return specs
+
+
 def declare(node, specs, prefix: str = '', read_only: bool | None = None) -> dict:
     """Declare every Param (with descriptor) and return the raw values by Param name.
 
     ``read_only``: True for start-up-only parameters (``ros2 param set`` is refused by rclpy),
     False for the ones a set-parameters callback validates and applies, None: ``Param.read_only``.
+    Every declared parameter has a value (an empty array parameter holds ``[]``): one without
+    would make every ``get_parameters`` request naming it (``ros2 param dump``) come back empty.
     """
     raw = {}
+    known = _specs_of(node)
+    overrides = node._parameter_overrides          # noqa: SLF001 (rclpy keeps them here)
     for p in specs:
         name = prefix + p.name
+        known[name] = p
+        if name in overrides:
+            overrides[name] = as_declared_type(p, overrides[name])
         default = p.default
         dynamic = True
-        if isinstance(default, (list, tuple)) and len(default) == 0:
+        empty = isinstance(default, (list, tuple)) and len(default) == 0
+        if empty:
             # an empty list has no type: declare the array type (rclpy refuses a type
             # together with dynamic typing)
             default = _ARRAY_TYPES.get(p.type, Parameter.Type.STRING_ARRAY)
@@ -51,7 +86,11 @@ def declare(node, specs, prefix: str = '', read_only: bool | None = None) -> dic
         elif isinstance(default, tuple):
             default = list(default)
         node.declare_parameter(name, default, descriptor(p, dynamic, read_only))
-        v = node.get_parameter_or(name, None).value
+        got = node._parameters[name]               # noqa: SLF001
+        if empty and got.type_ == Parameter.Type.NOT_SET:
+            # typed but unset (rcl also reads a dump's `joints: []` as unset): hold the empty list
+            node._parameters[name] = Parameter(name, default, [])   # noqa: SLF001
+        v = got.value
         raw[p.name] = p.default if v is None else (v.tolist() if hasattr(v, 'tolist') else v)
     return raw
 
@@ -284,7 +323,34 @@ def flush_publishers(node, timeout: float = EXIT_ACK_TIMEOUT, warn: bool = True)
     return late
 
 
-def run_node(make_node, name: str, argv=None, after=None) -> int:
+#: the --ros-args a user meets most (rcl's full list: the ROS 2 docs, "Node arguments")
+ROS_ARGS_USAGE = """\
+  --ros-args -p NAME:=VALUE        set a parameter (YAML value: 3.0, true, [1.0, 2.0], 'text')
+  --ros-args --params-file FILE    parameters from a ROS 2 params file (`ros2 param dump` writes one)
+  --ros-args -r __node:=NAME       rename the node; -r __ns:=/NAMESPACE moves it; -r FROM:=TO remaps a topic
+  --ros-args --log-level LEVEL     debug, info, warn, error or fatal"""
+
+
+def wants_help(args) -> bool:
+    """``-h``/``--help`` anywhere on the command line (before, or inside, --ros-args): rcl has no
+    help of its own and refuses ``--ros-args --help`` as an unknown argument."""
+    return any(a in ('-h', '--help') for a in args[1:])
+
+
+def help_text(name: str, sections=()) -> str:
+    """Usage of a node: how to run it, the ROS arguments, and its parameters from the Param specs
+    (``sections``: [(title, [Param], name prefix)])."""
+    lines = [f'usage: ros2 run admt_ros {name} [--ros-args ...]   (or: {name} [--ros-args ...])', '',
+             'ROS arguments:', ROS_ARGS_USAGE]
+    for title, specs, prefix in sections:
+        lines += ['', f'{title}:']
+        for p in specs:
+            units = f' [{p.units}]' if p.units else ''
+            lines.append(f'  {prefix}{p.name} (default {p.default!r}; {p.allowed()}){units}: {p.description}')
+    return '\n'.join(lines)
+
+
+def run_node(make_node, name: str, argv=None, after=None, help_sections=None) -> int:
     """Console-script main: init, build (ParameterError -> one line, exit 2), spin to the end.
 
     ``after(node, rc) -> rc`` runs once the node is closed and before it is destroyed (final
@@ -299,6 +365,12 @@ def run_node(make_node, name: str, argv=None, after=None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     args = sys.argv if argv is None else [sys.argv[0]] + list(argv)
+    if wants_help(args):
+        try:
+            print(help_text(name, help_sections() if callable(help_sections) else (help_sections or ())), flush=True)
+        except BrokenPipeError:         # `... --help | head`
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     try:
         check_params_files(args)
     except ParameterError as exc:
@@ -354,11 +426,11 @@ def run_node(make_node, name: str, argv=None, after=None) -> int:
             rclpy.shutdown()
 
 
-def kind_main(kind: str, suffix: str, lookup, factory, argv=None) -> int:
+def kind_main(kind: str, suffix: str, lookup, factory, argv=None, help_sections=None) -> int:
     """main() of a generic node: unknown kind -> one line, exit 2; else run factory(kind)."""
     name = f'{kind}_{suffix}'
     try:
         lookup(kind)
     except ParameterError as exc:
         return fail(name, exc)
-    return run_node(lambda: factory(kind), name, argv)
+    return run_node(lambda: factory(kind), name, argv, help_sections=help_sections)

@@ -805,4 +805,6 @@ class PlantNode(Node):
 
 
 def main(kind: str, argv=None) -> int:
-    return kind_main(kind, 'plant', registry.plant_class, PlantNode, argv)
+    return kind_main(kind, 'plant', registry.plant_class, PlantNode, argv, help_sections=lambda: [
+        ('node parameters', PLANT_NODE_PARAMS, ''),
+        (f'{kind} model parameters (read-only)', registry.plant_class(kind).PARAMS, '')])

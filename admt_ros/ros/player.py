@@ -279,7 +279,7 @@ def main(argv=None) -> int:
               flush=True)
         return rc
 
-    return run_node(BagPlayer, 'bag_player', argv, after=report)
+    return run_node(BagPlayer, 'bag_player', argv, after=report, help_sections=[('parameters', PARAMS, '')])
 
 
 if __name__ == '__main__':

@@ -421,7 +421,7 @@ def main(argv=None) -> int:
             return 3
         return rc
 
-    return run_node(BagRecorder, 'bag_recorder', argv, after=report)
+    return run_node(BagRecorder, 'bag_recorder', argv, after=report, help_sections=[('parameters', PARAMS, '')])
 
 
 if __name__ == '__main__':
