@@ -1,8 +1,10 @@
 # rosdep rules for the Python dependencies of admt_ros that ros/rosdistro's
 # rosdep/python.yaml does not define (checked against rosdistro commit 000730d):
 #   mcap, zstandard, lz4: no key at all;
-#   numba: python3-numba has rules for debian and ubuntu bionic/focal only, none for
-#          noble (the platform of Jazzy);
+#   numba: python3-numba resolves on Ubuntu noble (the platform of Jazzy) and Debian too,
+#          but to the distribution's numba (0.56 on Debian bookworm), older than the numba
+#          admt_ros is tested with and whose kernels it compiles (0.68, requirements.txt):
+#          the -pip key installs that one;
 #   dask, distributed (admt-ros sweep --scheduler): pinned to the same version, which
 #          distro packages do not guarantee; installed with pip.
 # The versions admt_ros is tested with are pinned in requirements.txt.

@@ -12,6 +12,7 @@ no daemon is left behind and none serves two domains.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shlex
@@ -147,14 +148,20 @@ class Proc:
         except subprocess.TimeoutExpired:
             raise AssertionError(f'still running after {timeout} s:\n{self.text()[-3000:]}') from None
 
-    def sigint(self):
+    def sigint(self, group: bool = False):
+        """SIGINT to the command, or (``group``) to its process group, as Ctrl-C in a terminal
+        does: `ros2 run` does not forward a SIGINT to the node it started, which gets its own."""
         if self.p.poll() is None:
-            self.p.send_signal(signal.SIGINT)
+            if group:
+                os.killpg(self.p.pid, signal.SIGINT)
+            else:
+                self.p.send_signal(signal.SIGINT)
 
     def stop(self):
         """SIGINT, then SIGKILL of its process group if it does not end (teardown)."""
         if self.p.poll() is None:
-            self.p.send_signal(signal.SIGINT)
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.p.pid, signal.SIGINT)
             try:
                 self.p.wait(timeout=10)
             except subprocess.TimeoutExpired:

@@ -186,7 +186,7 @@ def test_runtime_parameters_set_take_effect_or_are_refused(ros_domain):
         assert ctrl.law is not law0 and ctrl._law_values['kp'] == [9.0]
         r = set_(cset, arr('kp', [-1.0]))
         assert not r.successful and r.reason.startswith("parameter 'kp': must be a list of numbers >= 0")
-        r = set_(cset, st('reference', 'circle'))
+        r = set_(cset, st('reference.kind', 'circle'))
         assert not r.successful and 'read-only' in r.reason
         ref0 = ctrl.reference
         r = set_(cset, arr('reference.target', [0.5] * 8))              # a reference parameter

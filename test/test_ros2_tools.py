@@ -147,3 +147,143 @@ def test_launch_params_of_every_scenario(ros2_ws, monkeypatch):
                         type(x) is type(y) for x, y in zip(rcl[k], v))), (name, k, rcl[k], v)
     finally:
         rclpy.shutdown(context=ctx)
+
+
+class Watcher:
+    """A node of the test's own, in ``domain``, holding every joint state it gets:
+    [(stamp ns, effort tuple)] (it spins in a thread until ``close``)."""
+
+    def __init__(self, domain: int, topic: str = '/continuum/joint_states'):
+        import threading
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+
+        from admt_ros.ros import msgs
+        self.ctx = rclpy.context.Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = rclpy.create_node('test_watcher', context=self.ctx)
+        self.states = []
+        self._lock = threading.Lock()
+        self.node.create_subscription(JointState, topic, self._on, msgs.QOS)
+        self.ex = SingleThreadedExecutor(context=self.ctx)
+        self.ex.add_node(self.node)
+        self._t = threading.Thread(target=self._spin, daemon=True)
+        self._t.start()
+
+    def _spin(self):
+        with contextlib.suppress(Exception):
+            while self.ctx.ok():
+                self.ex.spin_once(timeout_sec=0.05)
+
+    def _on(self, msg):
+        with self._lock:
+            self.states.append((msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, tuple(msg.effort),
+                                tuple(msg.position)))
+
+    def take(self) -> list:
+        with self._lock:
+            out, self.states = self.states, []
+        return out
+
+    def until(self, cond, timeout=60.0, what='') -> list:
+        """Spin until ``cond(states so far)``; returns (and clears) them."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            with self._lock:
+                if cond(self.states):
+                    out, self.states = self.states, []
+                    return out
+            time.sleep(0.02)
+        raise AssertionError(f'timed out waiting for {what}: {len(self.states)} states, last '
+                             f'{self.states[-1][0] if self.states else None}')
+
+    def close(self):
+        import rclpy
+        self.ex.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+        self._t.join(5)
+
+
+PLANT = 'ros2 run admt_ros continuum_plant --ros-args -p duration:=0.05 -p exit_on_end:=false -p start_paused:=true'
+CTRL = 'ros2 run admt_ros smbsc_controller --ros-args --params-file {share}/config/smbsc.yaml -p reference:=circle'
+SRV = 'ros2 service call /continuum/continuum_plant'
+
+
+def _run_to_end(w, n=51):
+    """The states of one run of the 0.05 s plant: t = 0 .. 0.05 s (51 states)."""
+    st = w.until(lambda s: any(t == 50_000_000 for t, *_ in s), 60, 'the run to t = 0.05 s')
+    assert [t for t, *_ in st] == [k * 1_000_000 for k in range(n)], [t for t, *_ in st][:5]
+    return st
+
+
+def test_param_set_dump_restart_and_services_on_a_hand_started_graph(ros2_ws, ros_domain, tmp_path):
+    """A lockstep plant and its controller started with `ros2 run`, driven with the real tools:
+    `ros2 service call` ~/step (one state), ~/pause false (the run to its 0.05 s end), `ros2 param
+    set` of the gain k1 to `3` (a double 3.0 for `ros2 param get`) and ~/reset (a second run, with
+    other commands: the gain acts), then `ros2 param dump` of both nodes, both restarted from the
+    dumps (dumped again: the same files), and a third run equal to the second state for state."""
+    share = ros2_ws.install / 'admt_ros' / 'share' / 'admt_ros'
+    d = ros_domain
+    w = Watcher(d)
+    procs = []
+    try:
+        plant = ros2_ws.start(PLANT, d, tmp_path / 'plant.log')
+        ctrl = ros2_ws.start(CTRL.format(share=share), d, tmp_path / 'ctrl.log')
+        procs += [plant, ctrl]
+        first = w.until(lambda s: len(s) >= 1, 120, 'the paused state at t = 0')
+        assert [t for t, *_ in first] == [0]
+        r = ros2_ws.run(f'{SRV}/step std_srvs/srv/Trigger', d)
+        assert 'success=True' in r.stdout and 'stepped from t = 0 s to t = 0.001 s' in r.stdout, r.stdout
+        stepped = w.until(lambda s: len(s) >= 1, 30, 'the stepped state')
+        assert [t for t, *_ in stepped] == [1_000_000]
+        time.sleep(0.3)
+        assert w.take() == []                   # paused: one step, no more
+        r = ros2_ws.run(f'{SRV}/pause std_srvs/srv/SetBool "{{data: false}}"', d)
+        assert 'success=True' in r.stdout, r.stdout
+        st = w.until(lambda s: any(t == 50_000_000 for t, *_ in s), 60, 'the end of the run')
+        run_a = [(t, e) for t, e, _ in first + stepped + st]
+        assert [t for t, _ in run_a] == [k * 1_000_000 for k in range(51)]
+        r = ros2_ws.run('ros2 param set /continuum/smbsc_controller k1 3', d)
+        assert 'Set parameter successful' in r.stdout, r.stdout
+        r = ros2_ws.run('ros2 param get /continuum/smbsc_controller k1', d)
+        assert r.stdout.strip() == 'Double value is: 3.0', r.stdout
+        r = ros2_ws.run(f'{SRV}/reset std_srvs/srv/Trigger', d)
+        assert 'success=True' in r.stdout and 'episode 1' in r.stdout, r.stdout
+        run_b = [(t, e) for t, e, _ in _run_to_end(w)]
+        assert run_b[0] == run_a[0]             # the same initial state; from then on, the gain acts
+        assert any(np.abs(np.subtract(eb, ea)).max() > 1e-6 for (_, ea), (_, eb) in zip(run_a[1:], run_b[1:]))
+        dumps = {}
+        for fqn in ('/continuum/smbsc_controller', '/continuum/continuum_plant'):
+            r = ros2_ws.run(f'ros2 param dump {fqn}', d)
+            dumps[fqn] = yaml.safe_load(r.stdout)[fqn]['ros__parameters']
+            (tmp_path / f'{fqn.rsplit("/", 1)[1]}.yaml').write_text(r.stdout)
+        c = dumps['/continuum/smbsc_controller']
+        assert c['k1'] == 3.0 and isinstance(c['k1'], float) and c['joints'] == [] and c['reference']['kind'] == 'circle'
+        assert c['reference']['radius'] == 1.0 and c['reference']['theta'][0] > 0
+        p = dumps['/continuum/continuum_plant']
+        assert p['duration'] == 0.05 and p['start_paused'] is True and p['exit_on_end'] is False
+        # restart both from their dumps
+        for proc in (ctrl, plant):
+            proc.sigint(group=True)
+            assert proc.wait(30) == 0, proc.text()[-2000:]
+        w.take()
+        plant = ros2_ws.start(f'ros2 run admt_ros continuum_plant --ros-args --params-file {tmp_path}/continuum_plant.yaml',
+                              d, tmp_path / 'plant2.log')
+        ctrl = ros2_ws.start(f'ros2 run admt_ros smbsc_controller --ros-args --params-file {tmp_path}/smbsc_controller.yaml',
+                             d, tmp_path / 'ctrl2.log')
+        procs += [plant, ctrl]
+        w.until(lambda s: len(s) >= 1, 120, 'the paused state at t = 0 after the restart')
+        for fqn, want in dumps.items():
+            r = ros2_ws.run(f'ros2 param dump {fqn}', d)
+            assert yaml.safe_load(r.stdout)[fqn]['ros__parameters'] == want, fqn
+        ros2_ws.run(f'{SRV}/pause std_srvs/srv/SetBool "{{data: false}}"', d)
+        st = w.until(lambda s: any(t == 50_000_000 for t, *_ in s), 60, 'the run after the restart')
+        run_c = [(run_b[0][0], run_b[0][1])] + [(t, e) for t, e, _ in st]
+        assert run_c == run_b                   # the dumps restart the same graph, bit for bit
+    finally:
+        for proc in procs:
+            proc.stop()
+        w.close()

@@ -134,7 +134,7 @@ def node_specs(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all
         model.update(s.controller.model)
         cp.update({f'model.{k}': v for k, v in model.items()})
         if s.reference is not None:
-            cp['reference'] = s.reference.kind
+            cp['reference.kind'] = s.reference.kind
             cp.update({f'reference.{k}': v for k, v in s.reference.resolved_params('reference').items()})
         ck = s.controller.kind
         nodes.append(NodeSpec('controller', f'{ck}_controller', f'{ck}_controller', ns, cp))

@@ -63,9 +63,23 @@ def head_params(plant_kind: str = 'continuum') -> tuple:
     refs = registry.reference_kinds(plant_kind)
     default_ref = next(iter(plant_cls.REFERENCES), 'constant')
     return (Param('plant', 'continuum', 'plant kind this controller drives', '', 'str', choices=tuple(registry.PLANTS)),
-            Param('reference', default_ref, 'reference kind', '', 'str', choices=tuple(refs)),
+            Param('reference.kind', default_ref, 'reference kind (`reference` is accepted as its old name); its '
+                  'parameters are reference.<name>', '', 'str', choices=tuple(refs)),
             Param('joints', [], 'joints the law acts on, one per input (empty: every joint, in order); '
                   'lets a model-free law drive a plant whose inputs do not pair with its joints', '', 'str_array'))
+
+
+def _rename_override(node, old: str, new: str) -> None:
+    """An override under a parameter's old name (``-p reference:=circle``, a params file written
+    before the rename) sets the new one, unless that is given too. ``reference`` became
+    ``reference.kind``: a parameter cannot be both a value and the parent of ``reference.radius``
+    in the nested files ``ros2 param dump`` writes."""
+    from rclpy.parameter import Parameter
+    over = node._parameter_overrides          # noqa: SLF001 (rclpy keeps them here)
+    if old in over:
+        prm = over.pop(old)
+        if new not in over:
+            over[new] = Parameter(new, prm.type_, prm.value)
 
 
 def help_sections(law_kind: str, plant_kind: str):
@@ -94,6 +108,7 @@ class ControllerNode(Node):
         head = head_params()[:1]
         plant_kind = validate(head, declare(self, head, read_only=True), where=name)['plant']
         plant_cls = registry.plant_class(plant_kind)
+        _rename_override(self, 'reference', 'reference.kind')
         head2 = head_params(plant_kind)[1:]
         cfg = validate(head2, declare(self, head2, read_only=True), where=name)
         cfg.update(validate(CONTROLLER_NODE_PARAMS, declare(self, CONTROLLER_NODE_PARAMS, read_only=True), where=name))
@@ -113,7 +128,7 @@ class ControllerNode(Node):
             if not self.has_parameter('model.' + pname):
                 self.declare_parameter('model.' + pname, list(v) if isinstance(v, tuple) else v,
                                        _read_only(f'model.{pname}'))
-        self._ref_cls = registry.reference_class(plant_kind, cfg['reference'])
+        self._ref_cls = registry.reference_class(plant_kind, cfg['reference.kind'])
         self._ref_values = declare(self, self._ref_cls.PARAMS, prefix='reference.', read_only=False)
         self.reference = self._build_reference(self._ref_values)
         self._law_cls = law_cls
@@ -211,7 +226,7 @@ class ControllerNode(Node):
         outs = ', '.join(sorted(p.topic_name for p in self._out_publishers()))
         self.get_logger().info(
             f'{self.law_kind} controller {self.get_fully_qualified_name()} for the {self.plant_kind} plant: '
-            f'reference {self.cfg["reference"]}, subscribes {self.sub.topic_name}, publishes {outs} '
+            f'reference {self.cfg["reference.kind"]}, subscribes {self.sub.topic_name}, publishes {outs} '
             f'(command names {", ".join(self.command_names)}); waits for {self.cfg["wait_for_subscribers"]} '
             'subscribers on every output besides the plant, then answers ~/ready')
 
