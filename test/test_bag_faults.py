@@ -82,7 +82,7 @@ def test_first_chunk_damage_keeps_the_later_chunks_with_the_summary_channels(tmp
     expect = s.message_count - in_first
     assert expect > 0
     b = bytearray(f.read_bytes())
-    b[first.data_offset + 200] ^= 16
+    b[first.data_offset] ^= 0xFF                      # the zstd frame magic: does not decompress
     f.write_bytes(bytes(b))
     rc, _, err = _cli(['analyze', str(d), '--quiet'], capsys)
     assert rc == 0 and f'chunk at byte {first.offset}' in err
@@ -116,14 +116,20 @@ def test_reindex_on_a_full_disk_removes_its_temporary_file(tmp_path, monkeypatch
 # --------------------------------------------------------------------------- info (item 2)
 def test_info_verifies_chunks_and_says_unverified_only_with_fast(tmp_path, capsys):
     """Reproducer: one flipped bit in the four-bar bag's only chunk. ``bag info`` used to
-    exit 0 with the summary's full counts."""
+    exit 0 with the summary's full counts. (Issue 21: a flipped bit whose chunk still parses
+    is kept and said "not verified"; a chunk that does not decompress is skipped.)"""
     d, f = _copy('fourbar_clearance', tmp_path)
     ch = _summary(f).chunks[0]
     b = bytearray(f.read_bytes())
     b[ch.data_offset + 1000] ^= 1
     f.write_bytes(bytes(b))
     rc, out, err = _cli(['bag', 'info', str(d)], capsys)
-    assert rc == 1 and f'chunk at byte {ch.offset}' in err and 'CRC' in err
+    assert rc == 3 and f'chunk at byte {ch.offset}' in out and 'CRC mismatch' in out and 'not verified' in out
+    b[ch.data_offset + 1000] ^= 1
+    b[ch.data_offset] ^= 0xFF                        # the zstd frame magic
+    f.write_bytes(bytes(b))
+    rc, out, err = _cli(['bag', 'info', str(d)], capsys)
+    assert rc == 1 and f'chunk at byte {ch.offset}' in err and 'zstd' in err
     rc, out, _ = _cli(['bag', 'info', '--fast', str(d)], capsys)
     assert rc == 0 and 'unverified' in out
     # a damaged chunk among intact ones: verified counts are what is readable
@@ -131,7 +137,7 @@ def test_info_verifies_chunks_and_says_unverified_only_with_fast(tmp_path, capsy
     s = _summary(f2)
     bad = s.chunks[2]
     b = bytearray(f2.read_bytes())
-    b[bad.data_offset + 500] ^= 1
+    b[bad.data_offset] ^= 0xFF
     f2.write_bytes(bytes(b))
     rc, out, _ = _cli(['bag', 'info', '--json', str(d2)], capsys)
     info = json.loads(out)
@@ -541,7 +547,7 @@ def test_channel_copies_from_a_summary_failing_its_crc_are_not_used(tmp_path):
     finally:
         os.close(fd)
     b = bytearray(f.read_bytes())
-    b[s.chunks[0].data_offset + 200] ^= 16                      # the first chunk (all channels)
+    b[s.chunks[0].data_offset] ^= 0xFF                          # the first chunk (all channels)
     b[s.offset + 40] ^= 1                                       # and the summary
     f.write_bytes(bytes(b))
     with pytest.raises(BagError, match=rf'{later} messages on channels without a channel record.*fails its CRC'):

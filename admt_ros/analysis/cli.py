@@ -82,6 +82,11 @@ def run(args) -> int:
         opt = Options(sperling_topics=tuple(args.sperling_topic), sperling_method=args.sperling_method,
                       sperling_window_s=args.window, band=tuple(args.band),
                       settling=Settling(args.settle_tol, args.settle_rel), max_gap_fraction=args.max_gap)
+        from ..core.outpaths import check_output
+        for flag, path, kind in (('--json', args.json, 'file'), ('--markdown', args.markdown, 'file'),
+                                 ('--plots', args.plots, 'dir')):
+            if path is not None:
+                check_output(flag, path, kind)          # before the bag is read, not after
     except ParameterError as exc:
         print(f'admt-ros analyze: error: {exc}', file=sys.stderr)
         return 2

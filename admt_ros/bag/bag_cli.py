@@ -3,7 +3,8 @@
 ``info`` reads every chunk of every file and checks its CRC (the counts are what was read);
 ``--fast`` takes the counts from the files' summaries instead and says "unverified".
 Exit status: 0 clean, 3 problems found (counts are what is readable), 1 unreadable or a
-refused bag (one line), 2 bad arguments.
+refused bag (one line), 2 bad arguments. ``convert`` exits 3 when the source had problems
+(listed; what they name is not in the copy).
 """
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ def add_arguments(p):
 
 
 def run(args) -> int:
+    from ..core.params import ParameterError
     from .reader import BagReader
     from .reindex import reindex
     from .writer import BagError
@@ -45,11 +47,15 @@ def run(args) -> int:
             print(f'bag:          {info["path"]}')
             print(f'files:        {", ".join(info["files"])}'
                   + ('' if info['has_metadata_yaml'] else '  (no metadata.yaml)'))
-            if info['verified']:
+            if info['verified'] and not info['problems']:
                 how = '(verified: every chunk read and CRC-checked)'
+            elif info['verified']:
+                how = '(every chunk read and CRC-checked: what is readable; problems below)'
             else:
                 how = (f'(unverified: from the summaries of {", ".join(info["unverified_files"])}; '
                        'run without --fast to check)')
+            if info['incomplete']:
+                how += f'; incomplete: metadata.yaml lists {info["metadata_message_count"]}'
             print(f'messages:     {info["message_count"]}  {how}')
             print(f'duration:     {info["duration_s"]:.3f} s (receive time)')
             if info.get('publish_time_start_s') is not None:
@@ -64,8 +70,12 @@ def run(args) -> int:
         if args.bag_command == 'convert':
             from .convert import convert
             out = convert(args.bag, args.output, args.compression, args.topic, args.exclude)
-            print(f'wrote {args.output}: {out["messages"]} messages on {len(out["topics"])} topics')
-            return 0
+            for p in out['problems']:
+                print(f'problem: {p}')
+            print(f'wrote {args.output}: {out["messages"]} messages on {len(out["topics"])} topics'
+                  + (f'; {len(out["problems"])} problems in the source (above): what they name is not in '
+                     'the copy' if out['problems'] else ''))
+            return 3 if out['problems'] else 0
         out = reindex(args.bag, keep_damaged=not args.no_backup)
         for p in out['problems']:
             print(f'found: {p}')
@@ -75,3 +85,6 @@ def run(args) -> int:
     except BagError as exc:
         print(f'admt-ros bag: error: {exc}', file=sys.stderr)
         return 1
+    except ParameterError as exc:
+        print(f'admt-ros bag: error: {exc}', file=sys.stderr)
+        return 2

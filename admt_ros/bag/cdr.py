@@ -27,6 +27,7 @@ _ARRAY = re.compile(r'^(.*?)\[(<=)?(\d*)\]$')
 _IDENT = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*$')
 _TYPE_NAME = re.compile(r'^[A-Za-z_][A-Za-z0-9_]*/[A-Za-z_][A-Za-z0-9_]*$')
 MAX_DEPTH = 64
+MAX_INLINE = 20_000                 # fields of one type with its nested messages inlined
 
 
 def element_budget() -> int:
@@ -134,7 +135,7 @@ def parse_schema(type_name: str, text: str) -> dict:
 def _check_graph(types: dict, type_name: str):
     """Refuse recursive schemas (a type that contains itself) and missing definitions;
     returns the minimum serialised size of each type (bytes, alignment ignored)."""
-    minsize, state = {}, {}
+    minsize, state, inline = {}, {}, {}
 
     def visit(t, path):
         if state.get(t) == 'done':
@@ -145,19 +146,26 @@ def _check_graph(types: dict, type_name: str):
         if len(path) > MAX_DEPTH:
             raise CdrError(f'schema of {type_name} nests deeper than {MAX_DEPTH} types')
         state[t] = 'open'
-        total = 0
+        total = fields = 0
         for _, ft, kind, length in types[t]:
+            fields += 1
             if ft in _PRIM:
                 one = _PRIM[ft][1]
             elif ft in ('string', 'wstring'):
                 one = 4
             elif ft in types and ft != '__root__':
                 one = visit(ft, path + [t])
+                if kind is None:
+                    fields += inline[ft]             # a nested message is inlined
             else:
                 raise CdrError(f'schema of {type_name} lacks the definition of {ft}')
             total += 4 if kind == 'seq' else one * (length if kind == 'fixed' else 1)
+            if fields > MAX_INLINE:
+                raise CdrError(f'schema of {type_name}: {t} expands to more than {MAX_INLINE} fields '
+                               '(nested types that each hold several of the next: fan-out)')
         state[t] = 'done'
         minsize[t] = total
+        inline[t] = fields
         return total
 
     for t in types:
@@ -273,7 +281,7 @@ class Codec:
                         v, off = self._dec_one(ft, off)
                         val.append(v)
             out[fname] = val
-        return Msg(tname, **out), off
+        return _new_msg(tname, out), off   # not Msg(**out): a field may be named `self`
 
     def _dec_one(self, ft, off):
         b, e = self._b, self._e

@@ -23,14 +23,14 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from . import mcapio
 from .cdr import CdrError, codec_for
 from .mcapio import RecordError
 from .writer import BagError
 
 MAGIC = mcapio.MAGIC
+METADATA_MAX = 64 << 20             # bytes of metadata.yaml read at most
+METADATA_NODES = 200_000            # values in it (a 10 000-topic, 1 000-file bag needs < 150 000)
 
 
 @dataclass(slots=True)
@@ -60,20 +60,44 @@ def _file_index(p: Path):
 
 
 def _chunk_rows(fd, ref, idx, problems):
-    """(rows sorted by log time, ok) of one chunk; a damaged chunk adds a problem."""
+    """(rows sorted by log time, ok) of one chunk (mcapio.read_chunk: every record that can be
+    trusted); a damaged chunk adds a problem."""
     try:
-        rows, ordered = mcapio.chunk_records(mcapio.load_chunk(fd, ref), idx.schemas, idx.channels)
+        rows, ordered, notes = mcapio.read_chunk(fd, ref, idx.schemas, idx.channels)
     except RecordError as exc:
-        rows = getattr(exc, 'rows', None) or []
-        what = 'chunk skipped' if not rows else f'the {len(rows)} messages before it kept'
-        problems.append(f'{idx.path}: chunk at byte {ref.offset}: {exc}; {what}')
-        ordered = False
-        ok = False
-    else:
-        ok = True
+        problems.append(f'{idx.path}: chunk at byte {ref.offset}: {exc}; chunk skipped')
+        return [], False
+    if notes and not idx.verified:      # a verified (scanned) index said these already
+        problems.append(f'{idx.path}: chunk at byte {ref.offset}: {"; ".join(notes)}')
     if not ordered:
         rows.sort(key=lambda r: r[2])
-    return rows, ok
+    return rows, not notes
+
+
+def _kind(p: Path) -> str:
+    """'a FIFO', 'a directory', ... for a path that is not a regular file ('' when it is)."""
+    import stat
+    try:
+        st = p.stat()
+    except OSError as exc:
+        return f'unreadable ({exc.strerror or exc})'
+    if stat.S_ISREG(st.st_mode):
+        return ''
+    return ('a directory' if stat.S_ISDIR(st.st_mode) else 'a FIFO' if stat.S_ISFIFO(st.st_mode)
+            else 'a socket' if stat.S_ISSOCK(st.st_mode) else 'a device')
+
+
+def mcap_files(directory: Path, problems: list) -> list:
+    """The regular ``*.mcap`` files of a bag directory in ``_N`` order; anything else named
+    so (a directory, FIFO, device, dangling link or symlink loop) is a problem, never opened."""
+    out = []
+    for f in sorted(directory.glob('*.mcap'), key=_file_index):
+        kind = _kind(f)
+        if kind:
+            problems.append(f'{f}: {kind}, not a regular file: not read')
+        else:
+            out.append(f)
+    return out
 
 
 # --------------------------------------------------------------------------- metadata.yaml
@@ -81,9 +105,13 @@ def _metadata_files(directory: Path, meta_path: Path, problems: list):
     """(metadata dict or None, [files]) from metadata.yaml; a file of the wrong shape is a
     problem (the .mcap files are then found by name); duplicate or foreign entries in
     ``relative_file_paths`` raise BagError."""
+    from ..core.yamlsafe import YamlLimitError, load
     try:
-        doc = yaml.safe_load(meta_path.read_text())
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        if meta_path.stat().st_size > METADATA_MAX:
+            raise YamlLimitError(f'{meta_path.stat().st_size} bytes, more than a metadata.yaml '
+                                 f'of {METADATA_MAX >> 20} MiB')
+        doc = load(meta_path.read_bytes(), 'metadata.yaml', max_depth=32, max_nodes=METADATA_NODES)
+    except (OSError, YamlLimitError) as exc:
         why = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         problems.append(f'{meta_path}: unreadable ({why}); scanning the .mcap files')
         return None, []
@@ -97,10 +125,10 @@ def _metadata_files(directory: Path, meta_path: Path, problems: list):
                         'scanning the .mcap files')
         return info, []
     files, seen = [], {}
-    root = directory.resolve()
+    root = Path(os.path.realpath(directory))
     for rel in rels:
         f = directory / rel
-        real = f.resolve()
+        real = Path(os.path.realpath(f))            # never raises on a symlink loop
         if Path(rel).is_absolute() or not real.is_relative_to(root) or real == root:
             raise BagError(f'{meta_path}: relative_file_paths entry {rel!r} is outside the bag '
                            f'directory {directory}')
@@ -108,13 +136,15 @@ def _metadata_files(directory: Path, meta_path: Path, problems: list):
             raise BagError(f'{meta_path}: relative_file_paths lists {rel!r} twice'
                            + ('' if seen[real] == rel else f' (also as {seen[real]!r})'))
         seen[real] = rel
-        if f.is_file():
+        kind = _kind(f) if os.path.lexists(f) else 'missing'
+        if not kind:
             files.append(f)
         else:
-            problems.append(f'{f}: listed in metadata.yaml but missing')
+            problems.append(f'{f}: listed in metadata.yaml but {kind}' + ('' if kind == 'missing' else
+                                                                           ', not a regular file: not read'))
     listed = set(seen)
-    for extra in sorted(directory.glob('*.mcap'), key=_file_index):
-        if extra.resolve() not in listed and files:
+    for extra in mcap_files(directory, []):
+        if Path(os.path.realpath(extra)) not in listed and files:
             problems.append(f'{extra}: in the bag directory but not in metadata.yaml: not read '
                             '(admt-ros bag reindex rewrites metadata.yaml from the files)')
     return info, files
@@ -130,24 +160,32 @@ class BagReader:
 
     def __init__(self, path, verify: bool = False):
         p = Path(path)
-        if not p.exists():
+        if not os.path.lexists(p):
             raise BagError(f'bag {p} does not exist')
+        kind = _kind(p)
+        if kind and kind != 'a directory':
+            raise BagError(f'bag {p} is {kind}, not a bag directory or .mcap file')
         self.problems: list[str] = []
         self.metadata = None
-        if p.is_file():
+        if not kind:
             self.directory = p.parent
             self.files = [p]
         else:
             self.directory = p
             files = []
             meta = p / 'metadata.yaml'
-            if meta.is_file():
-                self.metadata, files = _metadata_files(p, meta, self.problems)
+            if os.path.lexists(meta):
+                mk = _kind(meta)
+                if mk:
+                    self.problems.append(f'{meta}: {mk}, not a regular file: not read; scanning the .mcap files')
+                else:
+                    self.metadata, files = _metadata_files(p, meta, self.problems)
             if not files:
-                files = sorted(p.glob('*.mcap'), key=_file_index)
+                files = mcap_files(p, self.problems)
             self.files = files
         if not self.files:
-            raise BagError(f'bag {p} has no .mcap files')
+            raise BagError(f'bag {p} has no .mcap files'
+                           + (f' ({"; ".join(self.problems)})' if self.problems else ''))
         self.verify = verify
         self._idx: dict[Path, mcapio.FileIndex] = {}
         self.topics: dict[str, TopicSummary] = {}
@@ -160,7 +198,7 @@ class BagReader:
         try:
             size, summary, why = mcapio.open_summary(f)
         except OSError as exc:
-            return mcapio.FileIndex(str(f), problems=[f'{f}: cannot open ({exc.strerror})'])
+            return mcapio.FileIndex(str(f), problems=[f'{f}: cannot open ({exc.strerror or exc})'])
         if why is None:
             return mcapio.FileIndex(str(f), size, summary.schemas, summary.channels, summary.chunks,
                                     dict(summary.counts), False, summary.start, summary.end,
@@ -176,27 +214,82 @@ class BagReader:
         for f in self.files:
             idx = self._idx[f] = self._index_file(f)
             self.problems.extend(idx.problems)
-            for cid, (topic, enc, sid, meta) in idx.channels.items():
+            for cid, (topic, enc, sid, meta) in sorted(idx.channels.items()):
                 sc = idx.schemas.get(sid)
-                self._add_topic(topic, sc[0] if sc else '', enc, meta,
-                                sc[2].decode(errors='replace') if sc else '', idx.counts.get(cid, 0))
+                n = idx.counts.get(cid, 0)
+                if sc is None and (n or sid):
+                    self.problems.append(f'{f}: channel {cid} ({topic}) ' + (
+                        f'refers to schema {sid}, which the file does not define' if sid else
+                        'has no schema (schema id 0)') + f': its {n} messages cannot be decoded')
+                self._add_topic(f, topic, sc[0] if sc else '', enc, meta,
+                                sc[2].decode(errors='replace') if sc else '', n)
         if not self.topics and self.problems:
             raise BagError('; '.join(self.problems))
+        self._check_metadata()
 
-    def _add_topic(self, topic, type_, enc, meta, schema, count):
+    def _add_topic(self, f, topic, type_, enc, meta, schema, count):
         t = self.topics.get(topic)
         if t is None:
             qos = []
             if meta.get('offered_qos_profiles'):
-                try:
-                    qos = yaml.safe_load(meta['offered_qos_profiles']) or []
-                except yaml.YAMLError:
-                    qos = []
-                if not isinstance(qos, list):
-                    qos = []
+                qos, why = parse_qos(meta['offered_qos_profiles'])
+                if why:
+                    self.problems.append(f'{f}: topic {topic}: offered_qos_profiles {why}; ignored')
             t = self.topics[topic] = TopicSummary(topic, type_, 0, enc, qos,
                                                   meta.get('topic_type_hash', ''), schema)
+        elif type_ != t.type and count:
+            if t.message_count:
+                self.problems.append(f'{f}: topic {topic} has two types: {t.type or "(none)"} '
+                                     f'({t.message_count} messages so far) and {type_ or "(none)"} '
+                                     f'({count}); read as {t.type or "(none)"}')
+            else:                       # the first channel had no messages: take this one
+                t.type, t.schema = type_, schema
         t.message_count += count
+
+    def _check_metadata(self):
+        """metadata.yaml against the data: version, counts per topic and in all (issue 19:
+        "incomplete" where the files hold fewer messages than it lists)."""
+        info = self.metadata
+        if not isinstance(info, dict):
+            return
+        where = self.directory / 'metadata.yaml'
+        v = info.get('version')
+        if type(v) is not int or not 1 <= v <= 9:
+            self.problems.append(f'{where}: version {v!r} is not a rosbag2 metadata version (1..9)')
+        total = info.get('message_count')
+        if total is not None and (type(total) is not int or total < 0):
+            self.problems.append(f'{where}: message_count {total!r} is not a count')
+        elif total is not None and total != self.message_count:
+            what = 'incomplete' if self.message_count < total else 'more messages than listed'
+            self.problems.append(f'{where}: lists {total} messages, the files hold {self.message_count} '
+                                 f'({what})')
+        if 'topics_with_message_count' not in info:
+            return
+        listed = info.get('topics_with_message_count') or []
+        if not isinstance(listed, list):
+            self.problems.append(f'{where}: topics_with_message_count is not a list')
+            return
+        named = set()
+        for e in listed[:10000]:
+            md = e.get('topic_metadata') if isinstance(e, dict) else None
+            name = md.get('name') if isinstance(md, dict) else None
+            n = e.get('message_count') if isinstance(e, dict) else None
+            if not isinstance(name, str) or type(n) is not int or n < 0:
+                self.problems.append(f'{where}: a topics_with_message_count entry lacks a name or a count')
+                continue
+            named.add(name)
+            t = self.topics.get(name)
+            have = t.message_count if t else 0
+            if have != n:
+                self.problems.append(f'{where}: topic {name}: lists {n} messages, the files hold {have}'
+                                     + (' (incomplete)' if have < n else ''))
+            typ = md.get('type')
+            if t is not None and isinstance(typ, str) and t.type and typ != t.type:
+                self.problems.append(f'{where}: topic {name}: type {typ}, the files say {t.type}')
+        unlisted = sorted(n for n, t in self.topics.items() if t.message_count and n not in named)
+        if unlisted:
+            self.problems.append(f'{where}: does not list the topics {", ".join(unlisted[:10])} '
+                                 f'({sum(self.topics[n].message_count for n in unlisted)} messages in the files)')
 
     # ------------------------------------------------------------------ API
     @property
@@ -240,7 +333,11 @@ class BagReader:
                 yield from self._file_messages(f, idx, chunks, cmap, start_ns, end_ns)
 
     def _file_messages(self, f, idx, chunks, cmap, start_ns, end_ns):
-        fd = os.open(f, os.O_RDONLY)
+        try:
+            fd = mcapio.open_regular(f)
+        except OSError as exc:
+            self.problems.append(f'{f}: cannot open ({exc.strerror or exc}); not read')
+            return
         try:
             if all(a.end <= b.start for a, b in zip(chunks, chunks[1:])):
                 groups = ((c,) for c in chunks)           # file order is log-time order
@@ -353,7 +450,19 @@ class BagReader:
             hi = m.publish_time if hi is None else max(hi, m.publish_time)
         return lo, hi
 
+    def check_types(self):
+        """A problem for each topic with messages whose type the bag's schema cannot decode
+        (missing, garbage, recursive or fan-out schemas): ``bag info`` reports it."""
+        for name, t in sorted(self.topics.items()):
+            if not t.message_count or not t.type:
+                continue
+            try:
+                self.codec(name).decoder()
+            except (CdrError, LookupError, ValueError) as exc:
+                self.problems.append(f'topic {name} ({t.type}): its schema cannot be decoded ({exc})')
+
     def info(self, sim_time: bool = False) -> dict:
+        self.check_types()
         lo, hi = self.time_range()
         out = {'path': str(self.directory), 'files': [str(f.name) for f in self.files],
                'has_metadata_yaml': self.metadata is not None,
@@ -365,11 +474,29 @@ class BagReader:
                'topics': {n: {'type': t.type, 'count': t.message_count}
                           for n, t in sorted(self.topics.items())},
                'problems': list(self.problems)}
+        listed = self.metadata.get('message_count') if isinstance(self.metadata, dict) else None
+        out['metadata_message_count'] = listed if type(listed) is int else None
+        out['incomplete'] = type(listed) is int and listed > self.message_count
         if sim_time:
             plo, phi = self.publish_time_range()
             out['publish_time_start_s'] = None if plo is None else plo * 1e-9
             out['publish_time_end_s'] = None if phi is None else phi * 1e-9
         return out
+
+
+def parse_qos(text):
+    """(list of QoS dicts, None) or ([], why) for a channel's ``offered_qos_profiles``
+    (bounded YAML: no RecursionError on 5000 nested brackets)."""
+    from ..core.yamlsafe import YamlLimitError, load
+    try:
+        qos = load(text, 'YAML', max_depth=8, max_nodes=10_000)
+    except YamlLimitError as exc:
+        return [], str(exc).removeprefix('YAML: ')
+    if qos is None:
+        return [], None
+    if not isinstance(qos, list) or not all(isinstance(q, dict) for q in qos):
+        return [], 'is not a list of QoS profiles'
+    return qos, None
 
 
 def open_bag(path, verify: bool = False) -> BagReader:

@@ -18,11 +18,10 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import yaml
 from mcap.writer import CompressionType, Writer
 
 from . import mcapio
-from .reader import BagReader, _chunk_rows, _file_index
+from .reader import BagReader, _chunk_rows, mcap_files, parse_qos
 from .writer import RESERVE_NAME, BagError, FileInfo, TopicInfo, _File, bag_metadata, write_metadata
 
 
@@ -32,14 +31,14 @@ def _summary_only_chunks(path: Path, idx: mcapio.FileIndex, summary) -> list:
         return []
     have = {c.offset for c in idx.chunks}
     out = []
-    fd = os.open(path, os.O_RDONLY)
+    fd = mcapio.open_regular(path)
     try:
         for ref in summary.chunks:
             if ref.offset in have:
                 continue
             try:
                 mcapio.check_chunk_refs(fd, idx.size, [ref], idx.size)
-                rows, _ = mcapio.chunk_records(mcapio.load_chunk(fd, ref), idx.schemas, idx.channels)
+                rows = mcapio.read_chunk(fd, ref, idx.schemas, idx.channels)[0]
             except mcapio.RecordError:
                 continue
             out.append(ref)
@@ -48,6 +47,17 @@ def _summary_only_chunks(path: Path, idx: mcapio.FileIndex, summary) -> list:
     finally:
         os.close(fd)
     return out
+
+
+def _metadata_problems(d: Path) -> list:
+    """What is wrong with the metadata.yaml that reindex replaces (said, then rewritten)."""
+    if not os.path.lexists(d / 'metadata.yaml'):
+        return [f'{d}/metadata.yaml: missing; written from the files']
+    try:
+        r = BagReader(d)
+    except BagError as exc:
+        return [f'{exc}; metadata.yaml rewritten from the files']
+    return [f'{p}; rewritten from the files' for p in r.problems if 'metadata.yaml' in p]
 
 
 def _backup_name(path: Path) -> Path:
@@ -77,7 +87,7 @@ def _rewrite(path: Path, idx: mcapio.FileIndex, keep_damaged: bool) -> int:
                                                schema_id=sid_map.get(sid, 0), metadata=meta)
                        for cid, (topic, enc, sid, meta) in sorted(idx.channels.items())}
             chunks = sorted(idx.chunks, key=lambda c: c.offset)
-            fd = os.open(path, os.O_RDONLY)
+            fd = mcapio.open_regular(path)
             try:
                 if all(a.end <= b.start for a, b in zip(chunks, chunks[1:])):
                     groups = [(c,) for c in chunks]
@@ -128,10 +138,12 @@ def reindex(directory, keep_damaged: bool = True) -> dict:
         raise BagError(f'bag directory {d} does not exist')
     for stale in list(d.glob('*.mcap.tmp')) + [d / RESERVE_NAME]:
         stale.unlink(missing_ok=True)                 # left by a killed reindex / recorder
-    files = sorted(d.glob('*.mcap'), key=_file_index)
-    if not files:
-        raise BagError(f'bag directory {d} has no .mcap files')
     repaired, problems, kept = [], [], []
+    problems.extend(_metadata_problems(d))
+    files = mcap_files(d, problems)
+    if not files:
+        raise BagError(f'bag directory {d} has no .mcap files'
+                       + (f' ({"; ".join(problems)})' if problems else ''))
     topics, finfos = {}, []
     for f in files:
         try:
@@ -159,12 +171,8 @@ def reindex(directory, keep_damaged: bool = True) -> dict:
             t = topics.get(topic)
             if t is None:
                 sc = idx.schemas.get(sid)
-                try:
-                    qos = yaml.safe_load(meta.get('offered_qos_profiles', '')) or []
-                except yaml.YAMLError:
-                    qos = []
-                t = topics[topic] = TopicInfo(topic, sc[0] if sc else '', enc,
-                                              qos if isinstance(qos, list) else [],
+                qos = parse_qos(meta.get('offered_qos_profiles', ''))[0]
+                t = topics[topic] = TopicInfo(topic, sc[0] if sc else '', enc, qos,
                                               meta.get('topic_type_hash', ''))
             t.message_count += idx.counts.get(cid, 0)
     meta = bag_metadata(topics.values(), finfos)

@@ -200,6 +200,8 @@ class BagPlayer(Node):
         self.get_logger().warning(f'not every topic has {n} subscribers after '
                                   f'{self.cfg["subscriber_timeout"]:g} s; playing anyway')
 
+    span = None                       # [first, last log time (ns), first, last wall time (s)]
+
     def _play(self):
         try:
             self._wait_subscribers()
@@ -251,6 +253,11 @@ class BagPlayer(Node):
                 self.clock_pub.publish(self._clock)
             pub.publish(bytes(m.data))
             self.published += 1
+            now = time.monotonic()
+            if self.span is None:
+                self.span = [m.log_time, m.log_time, now, now]
+            sp = self.span
+            sp[0], sp[1], sp[3] = min(sp[0], m.log_time), max(sp[1], m.log_time), now
             if ack and m.topic == step_topic:
                 stamp = _stamp_of(m.data)
                 end = time.monotonic() + cfg['ack_timeout']
@@ -271,7 +278,14 @@ def main(argv=None) -> int:
     from .node_util import run_node
 
     def report(n, rc):
-        print(f'bag_player: published {n.published} messages'
+        how = ''
+        if n.span is not None:
+            bag_s, wall_s = (n.span[1] - n.span[0]) * 1e-9, n.span[3] - n.span[2]
+            asked = 'as fast as possible' if n.cfg['fast'] else f'rate {n.cfg["rate"]:g} asked'
+            got = f', {bag_s / wall_s:.3g}x achieved' if wall_s > 0 and bag_s > 0 else ''
+            how = (f' spanning {bag_s:.3f} s of bag (receive) time in {wall_s:.3f} s of wall time '
+                   f'({asked}{got})')
+        print(f'bag_player: published {n.published} messages{how}'
               + (f', {n.ack_timeouts} acknowledgement timeouts' if n.ack_timeouts else '')
               + (f', {n.skipped_chunks} damaged parts of the bag skipped (see the warnings)'
                  if n.skipped_chunks else '')
