@@ -115,6 +115,15 @@ def run(args) -> int:
         from .core.params import ParameterError
         raise ParameterError('--dt' if args.dt is not None else '--duration',
                              f'the control period dt = {dt:g} s must not exceed the duration {duration:g} s')
+    from .core.outpaths import check_output
+    if args.record:                   # before the graph starts, not after the whole run
+        check_output('--record', args.record, 'dir')
+        rec = Path(args.record)
+        if rec.is_dir() and any(rec.iterdir()):
+            from .core.params import ParameterError
+            raise ParameterError('--record', f'bag directory {rec} exists and is not empty (choose a new one)')
+    if args.json:
+        check_output('--json', args.json, 'file')
     dom = args.domain_id if args.domain_id is not None else (
         int(os.environ['ROS_DOMAIN_ID']) if os.environ.get('ROS_DOMAIN_ID', '').isdigit() else None)
     try:

@@ -353,12 +353,10 @@ def chunk_records(buf, schemas=None, channels=None, notes: list | None = None, c
                 last = lt
                 off = e
                 if len(rows) > max_rows:
-                    err = RecordError(f'chunk holds more than {max_rows} message records ({ROW_COST} bytes '
-                                      f'each beside its {_mb(n)} of data pass the memory cap; '
-                                      'ADMT_BAG_MEMORY_CAP_MB raises it)')
-                    err.rows = []
                     rows.clear()
-                    raise err
+                    raise _rows_error(f'chunk holds more than {max_rows} message records ({ROW_COST} bytes '
+                                      f'each beside its {_mb(n)} of data pass the memory cap; '
+                                      'ADMT_BAG_MEMORY_CAP_MB raises it)', [])
                 continue
             if off + 9 > n:
                 raise RecordError('truncated record header')
@@ -388,14 +386,19 @@ def chunk_records(buf, schemas=None, channels=None, notes: list | None = None, c
     except RecordError as exc:
         if getattr(exc, 'rows', None) is not None:
             raise
-        err = RecordError(f'{exc} at byte {off} of the chunk records')
-        err.rows = rows
-        raise err from None
+        raise _rows_error(f'{exc} at byte {off} of the chunk records', rows) from None
     except (struct.error, UnicodeDecodeError) as exc:
-        err = RecordError(f'{_one_line(exc)} at byte {off} of the chunk records')
-        err.rows = rows
-        raise err from None
+        raise _rows_error(f'{_one_line(exc)} at byte {off} of the chunk records', rows) from None
     return rows, ordered
+
+
+def _rows_error(msg, rows):
+    """A RecordError carrying ``rows``, made outside the raising frame: a local holding it
+    would tie the frame (and the chunk's data, up to the memory cap) into a reference cycle
+    that only the cyclic GC frees (measured: 82 MB held after a refused chunk)."""
+    e = RecordError(msg)
+    e.rows = rows
+    return e
 
 
 def _one_line(exc) -> str:

@@ -1,0 +1,257 @@
+"""Issue 21: hostile inputs, round two (hand-built MCAP files, not truncation or bit flips).
+
+The cases are test/hostile_cases.py's (the campaign test/hostile_campaign.py runs every
+tool on each in its own interpreter); here each family is checked in-process and cheaply:
+what a complete reading keeps, what ``bag info`` reports, and the bounds. Seed 2121 draws
+the seeded variants (which chunk, which bit, how the declared size lies)."""
+import json
+import os
+import random
+import signal
+import struct
+import subprocess
+import sys
+import textwrap
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+import hostile_cases as hc
+from admt_ros.bag import mcapio
+from admt_ros.bag.cdr import CdrError, Codec
+from admt_ros.bag.reader import BagReader
+from admt_ros.bag.writer import BagError
+from admt_ros.cli import main as cli
+
+SEED = 2121
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@contextmanager
+def deadline(seconds=20):
+    """A hang fails the test instead of the suite (SIGALRM)."""
+    def boom(*_):
+        raise TimeoutError(f'took more than {seconds} s')
+    old = signal.signal(signal.SIGALRM, boom)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
+
+
+def _cli(args, capsys):
+    with deadline():
+        rc = cli(args)
+    out = capsys.readouterr()
+    assert 'Traceback' not in out.out + out.err
+    return rc, out.out, out.err
+
+
+QUICK = [n for n, (fam, _, _) in hc.CASES.items()
+         if fam in ('MCAP structure', 'records inside chunks', 'compression', 'schemas',
+                    'topics and channel QoS', 'metadata.yaml') and not n.startswith('record_count_bomb')
+         and n not in ('meta_huge',)]
+
+
+@pytest.mark.parametrize('name', QUICK)
+def test_every_case_reads_completely_and_bag_info_says_what_is_wrong(name, tmp_path):
+    """Each case: the reading path (convert, replay, analyze) keeps what a complete reading
+    keeps, ``bag info``'s verified scan counts the same and reports a problem exactly where
+    the file has one (a legal file reads clean)."""
+    family, flag, build = hc.CASES[name]
+    d = tmp_path / name
+    with deadline():
+        expect = build(d)
+        r = BagReader(d)
+        n_read = sum(1 for _ in r.messages())
+        v = BagReader(d, verify=True)
+        info = v.info()
+    assert n_read >= expect, (n_read, expect, r.problems)
+    assert info['message_count'] >= expect, info['problems']
+    if flag is False:
+        assert not info['problems'] and not r.problems, info['problems'] + r.problems
+    elif flag is not None:
+        assert info['problems'], f'{name}: bag info found nothing'
+    if flag is True:
+        assert r.problems, f'{name}: the reading path said nothing'
+
+
+def _seeded_variants():
+    rng = random.Random(SEED)
+    out = []
+    for _ in range(10):
+        kind = rng.choice(['omit', 'lie', 'flip', 'loose'])
+        comp = rng.choice(['zstd', 'lz4', ''])
+        out.append((kind, comp, rng.randrange(3), rng.choice([-7, -1, 1, 3, 100, 0, 10 << 30]),
+                    rng.randrange(1, 60)))
+    return out
+
+
+@pytest.mark.parametrize('kind,comp,chunk,lie,at', _seeded_variants())
+def test_seeded_variants_lose_nothing_readable(kind, comp, chunk, lie, at, tmp_path):
+    """Seeded (2121): a chunk the index omits, a declared size that lies under a right CRC,
+    a payload bit flipped under a stale CRC, loose messages after the chunks. Every message
+    is read by both paths, and the fault is said (loose messages are legal: nothing said)."""
+    plan = hc.standard_plan(3, 150)
+    if kind == 'loose':
+        plan.append(('loose', [(2, 5000 + k) for k in range(at)]))
+    data, pos = hc.indexed_bag(plan, compression='' if kind == 'flip' else (comp or 'zstd'),
+                               omit_chunk=chunk if kind == 'omit' else None)
+    b = bytearray(data)
+    c = pos['chunks'][chunk]
+    if kind == 'lie':
+        v = 0 if lie == 0 else max(c['usize'] + lie, 0) if abs(lie) < 1000 else lie
+        struct.pack_into('<Q', b, c['offset'] + 9 + 16, v)
+    elif kind == 'flip':
+        b[c['data_offset'] + c['usize'] - at % 8 - 1] ^= 1 << (at % 8)   # inside the last payload
+    d = tmp_path / 'bag'
+    hc.write_bag(d, bytes(b))
+    n = hc.total(plan)
+    with deadline():
+        r = BagReader(d)
+        got = sum(1 for _ in r.messages())
+        v = BagReader(d, verify=True)
+    assert got == n and v.message_count == n, (got, v.message_count, n, r.problems, v.problems)
+    if kind == 'loose':
+        assert not r.problems and not v.problems
+    else:
+        assert v.problems and r.problems
+    if kind == 'flip':
+        assert any('not verified' in p for p in v.problems)
+
+
+def _bounded(code, tmp_path, timeout=60):
+    script = tmp_path / 'bounded.py'
+    script.write_text(textwrap.dedent(f'''
+        import json, sys
+        sys.path.insert(0, {str(ROOT / 'test')!r})
+        out = {{}}
+        {textwrap.indent(textwrap.dedent(code), '        ').strip()}
+        out['rss_mb'] = [int(ln.split()[1]) / 1024 for ln in open('/proc/self/status')
+                         if ln.startswith('VmHWM:')][0]
+        print(json.dumps(out))
+    '''))
+    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    assert p.returncode == 0 and 'Traceback' not in p.stderr, p.stderr
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def test_record_count_bombs_stay_under_200_mb(tmp_path):
+    """8 M empty records in one 248 MiB zstd chunk (a 34 KB file) used to take 1.3 GB in
+    ``bag info`` and time out in convert; 3 M in a 93 MiB chunk (under the cap) too. Both
+    are refused with one problem each, peak RSS under 200 MB (2 x input + 200 MB)."""
+    out = _bounded(f'''
+        import hostile_cases as hc
+        from admt_ros.bag.reader import BagReader
+        from admt_ros.bag.writer import BagError
+        for name in ('record_count_bomb_zstd', 'record_count_bomb_small'):
+            d = {str(tmp_path)!r} + '/' + name
+            hc.CASES[name][2](d)
+            for verify in (True, False):
+                try:
+                    r = BagReader(d, verify=verify)
+                    out[name + str(verify)] = [sum(1 for _ in r.messages()), r.problems]
+                except BagError as exc:
+                    out[name + str(verify)] = [0, [str(exc)]]
+    ''', tmp_path)
+    assert out['rss_mb'] < 200, out['rss_mb']
+    for k in ('record_count_bomb_zstdTrue', 'record_count_bomb_zstdFalse'):
+        assert 'memory cap' in out[k][1][0], out[k]
+    for k in ('record_count_bomb_smallTrue', 'record_count_bomb_smallFalse'):
+        assert 'message records' in out[k][1][0] and 'memory cap' in out[k][1][0], out[k]
+
+
+def test_sparse_terabyte_after_a_killed_writer_is_not_scanned(tmp_path):
+    """A killed writer's file extended sparse to 1 TB: the resync skips the hole (SEEK_DATA)
+    and gives up after a bounded scan; used to read to the end (minutes)."""
+    d = tmp_path / 'kw'
+    expect = hc.CASES['killed_writer_sparse'][2](d)
+    with deadline(15):
+        r = BagReader(d)
+        assert sum(1 for _ in r.messages()) == expect
+    assert any('nothing readable after it' in p for p in r.problems), r.problems
+
+
+def test_bounded_resync_gives_up_on_dense_garbage(tmp_path, monkeypatch):
+    monkeypatch.setenv('ADMT_BAG_RESYNC_MAX_MB', '2')
+    f = tmp_path / 'g.mcap'
+    good = hc.indexed_bag(hc.standard_plan(1, 10), summary=False)[0]
+    f.write_bytes(good[:-(13 + 29 + 8)] + b'\x00\x05' + bytes(8 << 20))
+    with deadline():
+        idx = mcapio.scan_file(f)
+    assert idx.message_count == 20 and any('gave up' in p and 'ADMT_BAG_RESYNC_MAX_MB' in p for p in idx.problems)
+
+
+@pytest.mark.parametrize('name', ['fifo', 'symlink_loop', 'directory_named_mcap', 'metadata_fifo'])
+def test_filesystem_cases_never_block_or_traceback(name, tmp_path, capsys):
+    """A FIFO named like a bag file blocked every tool in open(); a symlink loop and a
+    directory named X_1.mcap gave tracebacks. Now: not opened, said, the rest read."""
+    d = tmp_path / name
+    expect = hc.CASES[name][2](d)
+    for args in (['bag', 'info', str(d)], ['bag', 'reindex', str(d)]):
+        rc, out, err = _cli(args, capsys)
+        if expect:
+            assert rc in (0, 3) and 'not a regular file' in out + err or 'loop' in out + err, (out, err)
+        else:
+            assert rc == 1 and len(err.strip().splitlines()) == 1 and 'FIFO' in err
+    if expect:
+        with deadline():
+            assert sum(1 for _ in BagReader(d).messages()) == expect
+
+
+def test_convert_reports_problems_and_checks_its_output_first(tmp_path, capsys):
+    """``bag convert`` ignored the reader's problems (exit 0 on cut files); output paths
+    that are a file or under one gave a traceback after the reading."""
+    d = tmp_path / 'src'
+    hc.CASES['stale_crc_bit_flip'][2](d)
+    rc, out, _ = _cli(['bag', 'convert', str(d), str(tmp_path / 'copy')], capsys)
+    assert rc == 3 and 'problem:' in out and 'not verified' in out
+    rc, out, _ = _cli(['bag', 'convert', str(ROOT / 'bags' / 'fourbar_clearance'), str(tmp_path / 'ok')], capsys)
+    assert rc == 0 and 'problem:' not in out
+    f = tmp_path / 'a_file'
+    f.write_text('x')
+    for dst in (f, f / 'under'):
+        rc, out, err = _cli(['bag', 'convert', str(d), str(dst)], capsys)
+        assert rc == 2 and len(err.strip().splitlines()) == 1 and str(f) in err
+    rc, out, err = _cli(['analyze', str(ROOT / 'bags' / 'fourbar_clearance'), '--json', str(f / 'r.json')], capsys)
+    assert rc == 2 and '--json' in err and len(err.strip().splitlines()) == 1
+
+
+def test_bag_info_says_incomplete_against_metadata(tmp_path, capsys):
+    d = tmp_path / 'm'
+    hc.CASES['meta_wrong_counts'][2](d)
+    rc, out, _ = _cli(['bag', 'info', str(d)], capsys)
+    assert rc == 3 and 'incomplete: metadata.yaml lists 1500' in out and 'verified: every chunk' not in out
+
+
+def test_schema_fan_out_and_a_field_named_self():
+    """Types F_i holding two F_(i+1) made the decoder generator inline 2^40 fields (analyze
+    ran past 60 s); a legal field named ``self`` raised "multiple values for argument"."""
+    txt = 'x/F1 a\nx/F1 b\n' + ''.join(hc.DELIM + f'MSG: x/F{i}\nx/F{i + 1} a\nx/F{i + 1} b\n'
+                                       for i in range(1, 40)) + hc.DELIM + 'MSG: x/F40\nfloat64 z\n'
+    with deadline(5), pytest.raises(CdrError, match='fan-out'):
+        Codec('x/msg/F0', txt).decoder()
+    c = Codec('x/msg/S', 'float64 self\nint32 _type_\n')
+    payload = c.encode({'self': 2.5, '_type_': 3})
+    assert c.interpret(payload).self == 2.5 and c.decode(payload).self == 2.5
+
+
+def test_deep_yaml_in_qos_and_metadata_is_one_problem(tmp_path):
+    for name in ('qos_nested_brackets', 'qos_deep_block', 'meta_deep', 'meta_alias_bomb', 'meta_huge'):
+        d = tmp_path / name
+        expect = hc.CASES[name][2](d)
+        with deadline(20):
+            r = BagReader(d)
+        assert r.message_count == expect
+        assert any(('nests' in p or 'values' in p or 'not valid YAML' in p) for p in r.problems), (name, r.problems)
+
+
+def test_missing_bag_and_file_kinds_are_one_line(tmp_path):
+    os.mkfifo(tmp_path / 'p.mcap')
+    with deadline(5), pytest.raises(BagError, match='FIFO'):
+        BagReader(tmp_path / 'p.mcap')
+    with pytest.raises(BagError, match='does not exist'):
+        BagReader(tmp_path / 'nope')
