@@ -192,6 +192,12 @@ class PlantModel(Configurable):
     def markers(self, t: float, x: np.ndarray) -> list[MarkerSpec]:
         return []
 
+    def body_frames(self, t: float, position: np.ndarray) -> list:
+        """Transforms of every body (``core.frames.FrameSpec``, URDF-style link names) from the
+        joint positions of a joint_states message (``joint_names`` order) at sim time t; the
+        Foxglove view publishes them (docs/foxglove.md)."""
+        return []
+
     def diagnostics(self, t: float, x: np.ndarray) -> Mapping[str, float]:
         """Scalars for diagnostic_msgs (energy, constraint residual, contact mode...)."""
         return {}

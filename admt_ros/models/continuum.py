@@ -160,6 +160,21 @@ class ContinuumArm(PlantModel):
         out.append(MarkerSpec('continuum', 2, 'line_list', np.array(rods), scale=(0.006, 0, 0), color=(0.3, 0.3, 0.3, 1.0)))
         return out
 
+    def body_frames(self, t, position):
+        """world -> base_link -> link_1 -> ... -> link_n: link i sits at mass i (the tip of
+        module i, where ``markers`` draws it) with its z axis along rod i (angle
+        theta_1 + ... + theta_i about y); link_n is the end effector (Eq. 29)."""
+        from ..core.frames import rot_y, tree
+        q = np.asarray(position, float)[:2 * self.n]
+        pts = self.positions(q)
+        phi = np.cumsum(q[self.n:])
+        poses = {'base_link': (pts[0], np.eye(3))}
+        parents = {'base_link': 'world'}
+        for i in range(self.n):
+            poses[f'link_{i + 1}'] = (pts[i + 1], rot_y(phi[i]))
+            parents[f'link_{i + 1}'] = 'base_link' if i == 0 else f'link_{i}'
+        return tree(poses, parents)
+
     def diagnostics(self, t, x):
         N = 2 * self.n
         m, I, k1, s0, k2, c1, c2 = self._arr

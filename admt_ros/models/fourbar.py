@@ -391,6 +391,19 @@ class FourBarPlant(PlantModel):
             out.append(MarkerSpec('joints', 5, 'sphere', np.array([C]), (0.004, 0.004, 0.004), (0.1, 0.1, 0.1, 1.0)))
         return out
 
+    def body_frames(self, t, position):
+        """world -> base_link (the ground pivot O2) -> crank_link -> coupler_link, and
+        base_link -> rocker_link (at O4): each link's x axis along the link at its joint angle
+        (theta2, theta3, theta4 about z), its origin where ``markers`` draws the joint."""
+        from ..core.frames import rot_z, tree
+        l1, l2, l3, l4 = self.lengths
+        th2, th3, th4 = (float(v) for v in np.asarray(position, float)[:3])
+        B = np.array([l2 * math.cos(th2), l2 * math.sin(th2), 0.0])
+        poses = {'base_link': (np.zeros(3), np.eye(3)), 'crank_link': (np.zeros(3), rot_z(th2)),
+                 'coupler_link': (B, rot_z(th3)), 'rocker_link': (np.array([l1, 0.0, 0.0]), rot_z(th4))}
+        return tree(poses, {'base_link': 'world', 'crank_link': 'base_link', 'coupler_link': 'crank_link',
+                            'rocker_link': 'base_link'})
+
     # ------------------------------------------------------------------ batch helper
     def run(self, duration: float, dt: float = 1e-3, x0=None):
         """Fast batch run with the built-in crank (one compiled call for clearance models).

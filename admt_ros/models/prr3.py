@@ -352,6 +352,32 @@ class Prr3Robot(PlantModel):
                        scale=(0.01, 0.02, 0.03), color=(0.8, 0.1, 0.1, 1.0)),
         ]
 
+    def body_frames(self, t, position):
+        """world -> base_link (the paper frame's origin, REP 103 axes), base_link ->
+        slider_i_link (at the slider joint C_i) -> leg_i_link (z axis along the link to B_i,
+        x the joint axis), base_link -> platform_link (the platform pose the ``platform``
+        output carries). The sliders alone fix the rest by forward kinematics (Newton from the
+        last configuration met, so a moving robot stays on its assembly branch)."""
+        from ..core.frames import tree
+        s = np.asarray(position, float)[:3]
+        guess = getattr(self, '_frames_q', None)
+        q = self.forward_kinematics(s, guess=self._q0 if guess is None else guess)
+        self._frames_q = q
+        w = lambda pts: (P_WORLD @ np.asarray(pts, float).T).T  # noqa: E731
+        C = w(K.slider_points(q, self.prm))
+        B = w(K.leg_points(q, self.prm))
+        axis = P_WORLD[:, 0]                   # the paper x axis: every revolute joint's axis
+        poses = {'base_link': (np.zeros(3), np.eye(3)),
+                 'platform_link': (P_WORLD @ q[0:3], P_WORLD @ K.rotation(q[3], q[4], q[5]) @ P_WORLD.T)}
+        parents = {'base_link': 'world', 'platform_link': 'base_link'}
+        for i in range(3):
+            z = (B[i] - C[i]) / np.linalg.norm(B[i] - C[i])
+            poses[f'slider_{i + 1}_link'] = (C[i], np.eye(3))
+            poses[f'leg_{i + 1}_link'] = (C[i], np.column_stack([axis, np.cross(z, axis), z]))
+            parents[f'slider_{i + 1}_link'] = 'base_link'
+            parents[f'leg_{i + 1}_link'] = f'slider_{i + 1}_link'
+        return tree(poses, parents)
+
     def diagnostics(self, t, x):
         q = x[:12]
         qd = self.qdot(x)

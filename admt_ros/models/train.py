@@ -581,14 +581,27 @@ class TrainPlant(PlantModel):
     def marker_note(self) -> str:
         return f'suspension deflections magnified {self.params["marker_exaggeration"]:g}x (marker_exaggeration)'
 
-    def markers(self, t, x):
-        q = x[:self.n] * self.params['marker_exaggeration']      # deflections magnified: visible at vehicle scale
-        out = []
+    def _body_poses(self, t, coords):
+        """(body, position, quaternion, dof values) of every body at sim time t, deflections
+        magnified by ``marker_exaggeration`` (visible at vehicle scale; drawing and frames agree)."""
+        q = np.asarray(coords, float)[:self.n] * self.params['marker_exaggeration']
         s = self.speed * t
-        for i, b in enumerate([self.carbody] + list(self.bogies) + list(self.frames) + list(self.wheelsets)):
+        for b in [self.carbody] + list(self.bogies) + list(self.frames) + list(self.wheelsets):
             vals = dict(zip(b.dofs, q[b.offset:b.offset + len(b.dofs)]))
             pos = np.array([b.cog[0] + s + vals.get('x', 0.0), b.cog[1] + vals.get('y', 0.0), b.cog[2] + vals.get('z', 0.0)])
-            quat = _small_quat(vals.get('roll', 0.0), vals.get('pitch', 0.0), vals.get('yaw', 0.0))
+            yield b, pos, _small_quat(vals.get('roll', 0.0), vals.get('pitch', 0.0), vals.get('yaw', 0.0)), vals
+
+    def body_frames(self, t, position):
+        """world -> <body> for every rigid body (carbody, bogies, side frames, wheelsets: the
+        link names are the bodies' names) at its centre of mass moving along the track at the
+        vehicle's speed, deflections magnified as in ``markers``."""
+        from ..core.frames import FrameSpec
+        return [FrameSpec('world', b.name, tuple(float(v) for v in pos), tuple(float(v) for v in quat))
+                for b, pos, quat, _ in self._body_poses(t, position)]
+
+    def markers(self, t, x):
+        out = []
+        for i, (b, pos, quat, vals) in enumerate(self._body_poses(t, x)):
             if b.name.startswith('wheelset'):
                 # axle along y: rotate the cylinder's z axis onto y, then the wheelset roll
                 qa = _quat_mul(_small_quat(vals.get('roll', 0.0), 0.0, vals.get('yaw', 0.0)),
