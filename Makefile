@@ -7,7 +7,7 @@ BIN := $(VENV)/bin
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export MPLBACKEND ?= Agg
 
-.PHONY: setup ros2-tools demo test bench clean
+.PHONY: setup ros2-tools demo test bench clean node-deps
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -35,11 +35,19 @@ ros2-tools: setup
 demo: setup
 	$(BIN)/admt-ros reproduce continuum --json out/continuum.json --plots out/plots
 
-test: setup ros2-tools
+# Foxglove's own WebSocket protocol client (@foxglove/ws-protocol, pinned in test/js/package-lock.json)
+# for test/test_foxglove.py and bench/bench_foxglove.py, into the git-ignored test/js/node_modules;
+# without npm (or the registry) those tests skip with a one-line reason.
+node-deps:
+	@if ! command -v npm >/dev/null; then echo 'node-deps: npm not found: the Foxglove client tests will skip'; \
+	elif [ -d test/js/node_modules/@foxglove/ws-protocol ] && [ test/js/node_modules/.package-lock.json -nt test/js/package-lock.json ]; then :; \
+	else (cd test/js && npm ci --no-audit --no-fund --loglevel=error) || echo 'node-deps: npm ci failed: the Foxglove client tests will skip'; fi
+
+test: setup ros2-tools node-deps
 	$(BIN)/python -m pytest -q test
 
-bench: setup
+bench: setup node-deps
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) build install log out .pytest_cache
+	rm -rf $(VENV) build install log out .pytest_cache test/js/node_modules

@@ -11,7 +11,7 @@ PACKAGE = 'admt_ros'
 NODES = [
     'continuum_plant', 'prr3_plant', 'fourbar_plant', 'train_plant',
     'smbsc_controller', 'fl_controller', 'fuzzy_controller',
-    'bag_recorder', 'bag_player', 'analysis_node',
+    'bag_recorder', 'bag_player', 'analysis_node', 'foxglove_server',
 ]
 
 

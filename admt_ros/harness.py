@@ -278,6 +278,7 @@ class HarnessResult:
     lost: dict = field(default_factory=dict)               # topic -> (reported, received) where short
     startup_s: float | None = None                         # harness start -> the plant's first step
     plant_exit: int | None = None                          # the plant's exit status (subprocess) / exit_code
+    viewer_stats: dict = field(default_factory=dict)       # the foxglove_server's 'finished' status values
 
 
 def _params_list(d: dict):
@@ -289,7 +290,8 @@ def _params_list(d: dict):
 def run_scenario(scenario, mode: str = 'inprocess', duration=None, dt=None, record_dir=None,
                  timeout: float | None = None, time_mode: str | None = None,
                  domain_id: int | None = None, collect: str | None = None, echo=None,
-                 plant_params: dict | None = None, controller_params: dict | None = None) -> HarnessResult:
+                 plant_params: dict | None = None, controller_params: dict | None = None,
+                 foxglove: dict | None = None) -> HarnessResult:
     """Run a scenario as a ROS graph and return everything it published.
 
     ``domain_id``: None takes a free id from the pool (tests, CI); an int uses that id.
@@ -297,6 +299,8 @@ def run_scenario(scenario, mode: str = 'inprocess', duration=None, dt=None, reco
     (default with ``record_dir``) only /diagnostics, the signals then come from the bag.
     ``echo(line)``: subprocess mode, called with every WARN/ERROR line a node logs, as it comes.
     ``plant_params`` / ``controller_params``: extra node parameters (benchmarks, tests).
+    ``foxglove``: the parameters of a ``foxglove_server`` started beside the graph (subprocess
+    mode; ``admt_ros.foxglove_cli``), stopped after the controller, its counts in ``viewer_stats``.
     """
     s = scenario if isinstance(scenario, scn.Scenario) else scn.load(scenario)
     s = s.with_overrides(duration=duration, dt=dt, mode=time_mode)
@@ -307,7 +311,10 @@ def run_scenario(scenario, mode: str = 'inprocess', duration=None, dt=None, reco
     if record_dir is not None and Path(record_dir).exists() and any(Path(record_dir).iterdir()):
         from .core.params import ParameterError
         raise ParameterError('record', f'bag directory {record_dir} exists and is not empty; choose a new one')
-    extra = {'plant': plant_params or {}, 'controller': controller_params or {}}
+    extra = {'plant': plant_params or {}, 'controller': controller_params or {}, 'viewer': foxglove}
+    if foxglove is not None and mode != 'subprocess':
+        from .core.params import ParameterError
+        raise ParameterError('--foxglove', 'needs --mode subprocess (the view is a node process of its own)')
     n_steps = int(round(s.duration * 1e9 / dt_to_ns(s.dt or registry.plant_class(s.plant.kind).default_dt)))
     if timeout is None:
         timeout = 60.0 + n_steps * 0.01 + (s.duration / s.real_time_factor if s.mode == 'realtime' else 0.0)
@@ -335,7 +342,7 @@ class _Run:
         """The full graph (imports the plant model: its topics, names)."""
         spec = graph_mod.build(self.scenario, record_dir=self.record_dir, observers=self.collect)
         for n in spec.nodes:
-            n.parameters.update(self.extra.get(n.role, {}))
+            n.parameters.update(self.extra.get(n.role) or {})
         self.spec = spec
         return spec
 
@@ -422,7 +429,8 @@ class _Run:
                              record_dir=None if self.record_dir is None else str(self.record_dir), raw=raw,
                              domain_id=self.domain, plant_stats=_typed(pfinal), controller_stats=_typed(cfinal),
                              expected=expected, received=received, lost=lost,
-                             startup_s=float(first) - self.t0_epoch if first else None, plant_exit=plant_exit)
+                             startup_s=float(first) - self.t0_epoch if first else None, plant_exit=plant_exit,
+                             viewer_stats=_typed((obs.final('/foxglove_server') if obs is not None else None) or {}))
 
     def _wait_collected(self):
         """Without a recorder: wait (bounded) until the observer holds what was reported."""
@@ -537,7 +545,10 @@ class _Subprocess(_Run):
         # the nodes first (they need no plant model here), then this process's own work
         self.nodes = graph_mod.node_specs(self.scenario, record_dir=self.record_dir, observers=self.collect)
         for n in self.nodes:
-            n.parameters.update(self.extra.get(n.role, {}))
+            n.parameters.update(self.extra.get(n.role) or {})
+        if self.extra.get('viewer') is not None:       # first: its address is printed before the run
+            self.nodes.insert(0, graph_mod.NodeSpec('viewer', 'foxglove_server', 'foxglove_server', '',
+                                                    dict(self.extra['viewer'])))
         tmp = Path(tempfile.mkdtemp(prefix='admt_harness_'))
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain), PYTHONUNBUFFERED='1', **dds_env())
         procs, logs, seen = {}, {}, {}
@@ -563,7 +574,7 @@ class _Subprocess(_Run):
                     keep = text[:text.rfind('\n') + 1]
                     seen[name] += len(keep.encode())
                 for line in keep.splitlines():
-                    if '[WARN]' in line or '[ERROR]' in line or ': error: ' in line:
+                    if '[WARN]' in line or '[ERROR]' in line or ': error: ' in line or 'serving ws://' in line:
                         self.echo(line)
 
         def poll():
@@ -606,6 +617,10 @@ class _Subprocess(_Run):
                 procs[ctrl.executable].send_signal(signal.SIGINT)
                 self.spin_until(lambda: procs[ctrl.executable].poll() is not None, 10.0)
                 self.spin_until(lambda: self.observer is None or self.observer.final(ctrl.fqn) is not None, 1.0)
+            if 'foxglove_server' in procs and procs['foxglove_server'].poll() is None:
+                procs['foxglove_server'].send_signal(signal.SIGINT)
+                self.spin_until(lambda: procs['foxglove_server'].poll() is not None, 10.0)
+                self.spin_until(lambda: self.observer is None or self.observer.final('/foxglove_server'), 1.0)
             # the recorder last: it waits itself for what the plant and controller reported
             if 'bag_recorder' in procs and procs['bag_recorder'].poll() is None:
                 procs['bag_recorder'].send_signal(signal.SIGINT)

@@ -28,6 +28,8 @@ def add_arguments(p):
     p.add_argument('--domain-id', type=int_range(0, 232, 'a ROS domain id'), default=None,
                    help='ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID if set, else a free one); '
                         'discovery stays on localhost; a domain with admt_ros nodes already running is refused')
+    from . import foxglove_cli
+    foxglove_cli.add_arguments(p)
 
 
 def summarize(s, args, res) -> dict:
@@ -46,6 +48,10 @@ def summarize(s, args, res) -> dict:
                'plant_error': res.plant_error, 'returncodes': res.returncodes,
                'topics': dict(res.received), 'topics_source': 'bag' if res.record_dir else 'collected',
                'lost': {t: {'reported': a, 'received': b} for t, (a, b) in res.lost.items()}}
+    if res.viewer_stats:
+        v = res.viewer_stats
+        summary['foxglove'] = {k: v.get(k) for k in ('address', 'clients_total', 'forwarded', 'dropped', 'decimated',
+                                                     'service_calls')}
     if sig.q_ref is not None and n:
         summary['joint_mse'] = [float(v) for v in np.nanmean((sig.q - sig.q_ref) ** 2, axis=0)]
     return summary
@@ -126,9 +132,11 @@ def run(args) -> int:
         check_output('--json', args.json, 'file')
     dom = args.domain_id if args.domain_id is not None else (
         int(os.environ['ROS_DOMAIN_ID']) if os.environ.get('ROS_DOMAIN_ID', '').isdigit() else None)
+    from .foxglove_cli import server_params
+    fox = server_params(args)
     try:
         res = run_scenario(s, mode=args.mode, duration=args.duration, dt=args.dt, record_dir=args.record,
-                           time_mode=args.time_mode, domain_id=dom,
+                           time_mode=args.time_mode, domain_id=dom, foxglove=fox,
                            echo=lambda line: print(line, file=sys.stderr, flush=True))
     except GraphConflict as exc:
         print(f'admt-ros run: error: {exc}', file=sys.stderr)
@@ -154,6 +162,12 @@ def run(args) -> int:
     for t, (a, b) in res.lost.items():
         print(f'admt-ros run: warning: {t}: {b} of the {a} messages its publishers reported '
               f'{"are in the bag" if args.record else "arrived"} ({a - b} lost)', file=sys.stderr)
+    if summary.get('foxglove', {}).get('dropped'):
+        print(f'admt-ros run: warning: the Foxglove view dropped {summary["foxglove"]["dropped"]} frames '
+              '(its sender queue was full; --foxglove-rate decimates instead)', file=sys.stderr)
+    if fox is not None and not res.viewer_stats:
+        print('admt-ros run: warning: no final status came from the foxglove_server (its counts are unknown)',
+              file=sys.stderr)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(summary, indent=2, default=str))

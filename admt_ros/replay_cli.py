@@ -26,6 +26,8 @@ def add_arguments(p):
                    help='wait until every played topic has N subscribers (default 0: start at once)')
     p.add_argument('--step-topic', default='', help='wait for an acknowledgement after each message here')
     p.add_argument('--ack-topic', default='', help='topic whose header stamp acknowledges --step-topic')
+    from .. import foxglove_cli
+    foxglove_cli.add_arguments(p)
 
 
 def _list(v):
@@ -61,4 +63,35 @@ def run(args) -> int:
         ros += ['-p', f'remap:={_list(args.remap)}']
     if args.step_topic:
         ros += ['-p', f'step_topic:={json.dumps(args.step_topic)}', '-p', f'ack_topic:={json.dumps(args.ack_topic)}']
-    return main(ros)
+    from ..foxglove_cli import server_params
+    fox = server_params(args)
+    if fox is None:
+        return main(ros)
+    return _with_view(fox, lambda: main(ros))
+
+
+def _with_view(params, play) -> int:
+    """Play with a foxglove_server process beside the player (same domain), stopped at the end;
+    its start line (the ws:// address) and its summary go to this terminal."""
+    import os
+    import signal
+    import subprocess
+    from ..core import scenario as scn
+    from ..foxglove_cli import ros_args
+    from ..harness import node_command
+    env = dict(os.environ, PYTHONUNBUFFERED='1', **scn.dds_profile_env())
+    view = subprocess.Popen(node_command('foxglove_server') + ros_args(params), env=env, stdin=subprocess.DEVNULL)
+    try:
+        rc = play()
+    finally:
+        if view.poll() is None:
+            view.send_signal(signal.SIGINT)
+        try:
+            view.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            view.kill()
+            view.wait()
+    if view.returncode not in (0, -signal.SIGINT):
+        print(f'admt-ros replay: error: the foxglove_server exited with {view.returncode}', flush=True)
+        return rc or 1
+    return rc

@@ -7,6 +7,7 @@
 #          the -pip key installs that one;
 #   dask, distributed (admt-ros sweep --scheduler): pinned to the same version, which
 #          distro packages do not guarantee; installed with pip.
+#   foxglove-sdk (the live view, foxglove_server): no key; PyPI wheels only.
 # The versions admt_ros is tested with are pinned in requirements.txt.
 # Use (docs/install.md):
 #   echo "yaml file://$PWD/rosdep/admt_ros.yaml" | sudo tee /etc/ros/rosdep/sources.list.d/50-admt-ros.list
@@ -71,3 +72,13 @@ python3-distributed-pip:
   ubuntu:
     pip:
       packages: [distributed]
+python3-foxglove-sdk-pip:
+  debian:
+    pip:
+      packages: [foxglove-sdk]
+  fedora:
+    pip:
+      packages: [foxglove-sdk]
+  ubuntu:
+    pip:
+      packages: [foxglove-sdk]

@@ -25,7 +25,7 @@ PIP_TO_ROSDEP = {
     'numpy': 'python3-numpy', 'scipy': 'python3-scipy', 'PyYAML': 'python3-yaml',
     'matplotlib': 'python3-matplotlib', 'tqdm': 'python3-tqdm', 'numba': 'python3-numba-pip',
     'mcap': 'python3-mcap-pip', 'zstandard': 'python3-zstandard-pip', 'lz4': 'python3-lz4-pip',
-    'dask': 'python3-dask-pip', 'distributed': 'python3-distributed-pip',
+    'dask': 'python3-dask-pip', 'distributed': 'python3-distributed-pip', 'foxglove-sdk': 'python3-foxglove-sdk-pip',
     'pytest': 'python3-pytest', 'setuptools': None,   # build tool of ament_python
 }
 # keys package.xml may use that ros/rosdistro defines (rosdep/python.yaml, checked at commit 000730d)

@@ -65,6 +65,18 @@ def msg_text(name: str) -> str:
     return _find(pkg, ns, t, '.msg').read_text()
 
 
+@functools.lru_cache(maxsize=None)
+def srv_texts(name: str) -> tuple:
+    """(request, response) .msg texts of a service type ('pkg/srv/Type'), split at its '---'."""
+    pkg, _, t = split_type(name)
+    text = _find(pkg, 'srv', t, '.srv').read_text()
+    lines = text.splitlines(keepends=True)
+    cut = next((i for i, ln in enumerate(lines) if ln.strip() == '---'), None)
+    if cut is None:
+        raise DefinitionNotFound(f'{pkg}/srv/{t}.srv has no --- line')
+    return ''.join(lines[:cut]), ''.join(lines[cut + 1:])
+
+
 def dependencies(text: str, package: str):
     deps = set()
     for m in _FIELD_TYPE.finditer(text):

@@ -43,6 +43,11 @@ def analysis_node(argv=None):
     return main(argv)
 
 
+def foxglove_server(argv=None):
+    from .foxglove_server import main
+    return main(argv)
+
+
 def __getattr__(name):
     """``<kind>_plant`` / ``<kind>_controller`` of a kind a plugin registered ($ADMT_ROS_PLUGINS):
     the harness starts such nodes as ``python -c 'from admt_ros.ros.entry import <name>'``."""

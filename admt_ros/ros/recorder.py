@@ -115,6 +115,16 @@ def _stamp_kind(type_name: str) -> str:
     return ''
 
 
+def graph_topics(node, graph: dict, exclude=None) -> list:
+    """The topics of ``graph`` (name -> types) that a node taking every topic takes (the
+    recorder with ``topics`` empty, the Foxglove view): all but the node's own /rosout and
+    /parameter_events, hidden ones (a name part starting with '_', such as
+    /_admt_ros/node_starts, as rosbag2's record -a) and those the regex ``exclude`` matches."""
+    own = {node.resolve_topic_name(n) for n in ('/rosout', '/parameter_events')}
+    return [t for t in graph if t not in own and not topic_or_service_is_hidden(t) and
+            not (exclude and exclude.search(t))]
+
+
 def _qos_dicts(infos, depth):
     out = []
     for i in infos:
@@ -185,11 +195,7 @@ class BagRecorder(Node):
                 return                                        # all at once, see module doc
             cand = [t for t in self.wanted if t in graph and t not in self.subs]
         else:
-            own = {self.resolve_topic_name(n) for n in ('/rosout', '/parameter_events')}
-            # hidden topics (a name part starting with '_', such as /_admt_ros/node_starts) are
-            # not recorded, as with rosbag2's record -a; name them in topics to record them
-            cand = [t for t in graph if t not in self.subs and t not in own and not topic_or_service_is_hidden(t) and
-                    not (self._exclude and self._exclude.search(t))]
+            cand = [t for t in graph_topics(self, graph, self._exclude) if t not in self.subs]
         # joint_states last, and only once every other subscription has matched its
         # publishers: a lockstep plant starts when it sees our joint_states subscription.
         gated = [t for t in cand if t.endswith('/joint_states')]
