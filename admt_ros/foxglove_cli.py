@@ -66,7 +66,7 @@ def server_params(args) -> dict | None:
     checked first."""
     if not getattr(args, 'foxglove', False):
         return None
-    from .bag.replay_cli import check_topic
+    from .core.graph import check_topic
     for t in args.foxglove_topics:
         check_topic('--foxglove-topics', t)
     check_port(args.foxglove_host, args.foxglove_port)

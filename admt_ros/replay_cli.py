@@ -26,7 +26,7 @@ def add_arguments(p):
                    help='wait until every played topic has N subscribers (default 0: start at once)')
     p.add_argument('--step-topic', default='', help='wait for an acknowledgement after each message here')
     p.add_argument('--ack-topic', default='', help='topic whose header stamp acknowledges --step-topic')
-    from .. import foxglove_cli
+    from . import foxglove_cli
     foxglove_cli.add_arguments(p)
 
 
@@ -63,7 +63,7 @@ def run(args) -> int:
         ros += ['-p', f'remap:={_list(args.remap)}']
     if args.step_topic:
         ros += ['-p', f'step_topic:={json.dumps(args.step_topic)}', '-p', f'ack_topic:={json.dumps(args.ack_topic)}']
-    from ..foxglove_cli import server_params
+    from .foxglove_cli import server_params
     fox = server_params(args)
     if fox is None:
         return main(ros)
@@ -76,9 +76,9 @@ def _with_view(params, play) -> int:
     import os
     import signal
     import subprocess
-    from ..core import scenario as scn
-    from ..foxglove_cli import ros_args
-    from ..harness import node_command
+    from .core import scenario as scn
+    from .foxglove_cli import ros_args
+    from .harness import node_command
     env = dict(os.environ, PYTHONUNBUFFERED='1', **scn.dds_profile_env())
     view = subprocess.Popen(node_command('foxglove_server') + ros_args(params), env=env, stdin=subprocess.DEVNULL)
     try:
