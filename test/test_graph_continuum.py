@@ -140,7 +140,7 @@ def test_bad_commands_are_rejected_counted_and_timeout_gives_zero_effort(ros_dom
         assert np.allclose(plant.u, 0.5)             # the last valid command is kept
         assert spin_until(lambda: np.allclose(seen[-1].effort, 0.5))
         # > command_timeout (2 s) without a valid command
-        assert spin_until(lambda: plant._no_cmd and len(seen) and np.allclose(seen[-1].effort, 0.0))
+        assert spin_until(lambda: plant.stepper.no_cmd and len(seen) and np.allclose(seen[-1].effort, 0.0))
         assert np.allclose(seen[-1].effort, 0.0)     # zero effort applied, and published as applied
         ex.shutdown()
         plant.destroy_node()

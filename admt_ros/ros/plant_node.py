@@ -13,6 +13,10 @@ behind slows the plant (late steps, counted and reported) instead of steering it
 older commands; a step that gives up waiting applies the older command and counts it
 (``held_commands``). Late steps are counted and reported. Services ``~/reset``, ``~/pause``,
 ``~/step`` drive the simulation from outside in both modes.
+
+The time modes themselves (when to step, with which command, what counts as late or held)
+are the pure :class:`~admt_ros.ros.stepping.Stepper`; this node is its adapter: it feeds it
+commands, timers and service calls, and steps the model, publishes and logs when it says so.
 """
 from __future__ import annotations
 
@@ -34,9 +38,7 @@ from ..core.params import ParameterError, coerce, validate
 from ..core.sim import dt_to_ns
 from . import msgs
 from .node_util import NameGuard, Throttle, declare, kind_main, params_result, refuse_undeclared
-
-#: the first simulated seconds of a realtime run, whose late steps are reported apart (start-up)
-REALTIME_GRACE_S = 0.2
+from .stepping import REALTIME_GRACE_S, Stepper  # noqa: F401 (REALTIME_GRACE_S: re-exported)
 #: wall time a publisher of effort_command without ~/ready is given to match before it is bound
 BIND_SETTLE_S = 0.5
 
@@ -79,11 +81,11 @@ class PlantNode(Node):
             m.diagnostics(0.0, self.x0)
         except ModelError:
             pass
-        self.k = 0
-        self.u = np.zeros(nu)               # held command (applied over the next step)
+        self.stepper = Stepper(self.cfg, dt_ns=self.dt_ns, n_inputs=nu, lockstep=self.lockstep,
+                               wait_cmd=self.wait_cmd, advance=self._advance, publish=self._publish_state,
+                               schedule=self._schedule, event=self._stepper_event)
         self.u_applied = np.zeros(nu)       # command applied over the last step
         self.zero_u = np.zeros(nu)
-        self.state = 'waiting'              # waiting | running | paused | done
         self.finished = False               # run_node: leave the spin loop
         self.exit_code = 0
         self.error = None
@@ -91,21 +93,10 @@ class PlantNode(Node):
         self.bound = None                   # fully qualified name of the bound controller
         self.last_state_t_ns = None         # stamp of the last joint_states published
         self.episode = 0
-        self.counts = {'steps': 0, 'rejected_commands': 0, 'foreign_commands': 0, 'stale_commands': 0,
-                       'late_steps': 0, 'late_steps_after_grace': 0, 'held_commands': 0, 'resets': 0}
-        self._max_late = 0.0               # realtime: the largest lateness of a step [s]
+        self.counts = self.stepper.counts
         self._foreign_senders = {}
         self._warn = {k: Throttle(2.0) for k in ('reject', 'foreign', 'late', 'nocmd', 'wait', 'held')}
         self._w_first = self._w_last = None
-        self._progress_wall = time.monotonic()
-        self._last_cmd_wall = None
-        self._cmd_t_ns = -1                 # stamp of the latest command (realtime: fresh when == t_k)
-        self._no_cmd = False
-        self._behind = False
-        self._pending = None               # lockstep: a command for t_k that came while paused
-        self._rt_commanded = False          # realtime: a command came since the start / the last reset
-        self._rt_waiting = False            # realtime: waiting for it before the wall schedule starts
-        self._step_armed = False
         self._start_paused = self.cfg['start_paused']
         self._name_map = {}
         self._cands = {}
@@ -149,8 +140,6 @@ class PlantNode(Node):
         self._watch_timer = None
         self._diag_timer = None
         self._step_timer = None
-        self._rt_active = False             # realtime: the wall schedule runs
-        self._next_wake = 0.0               # realtime: when the schedule next has work (monotonic s)
         self._polled = False                # run_node's loop keeps the schedule (poll), no step timer
 
     # ------------------------------------------------------------------ helpers
@@ -160,7 +149,20 @@ class PlantNode(Node):
 
     @property
     def t_ns(self) -> int:
-        return self.k * self.dt_ns
+        return self.stepper.t_ns
+
+    @property
+    def k(self) -> int:
+        return self.stepper.k
+
+    @property
+    def state(self) -> str:
+        return self.stepper.state
+
+    @property
+    def u(self) -> np.ndarray:
+        """The held command (applied over the next step)."""
+        return self.stepper.u
 
     def _log_wait(self, text):
         if self._warn['wait']():
@@ -236,6 +238,7 @@ class PlantNode(Node):
     def _bind(self, fqn, how):
         self._say_hello()
         self.bound = fqn
+        self.stepper.controller_bound = True
         for c in self._cands.values():
             if c['client'] is not None:
                 self.destroy_client(c['client'])
@@ -298,7 +301,7 @@ class PlantNode(Node):
     def _refuse(self, text):
         self.refusal = text
         self.exit_code = 2
-        self.state = 'done'
+        self.stepper.stop()
         self.finished = True
         self._start_timer.cancel()
         self._guard_timer.cancel()
@@ -306,7 +309,7 @@ class PlantNode(Node):
 
     def _start(self):
         self._say_hello()
-        self.state = 'paused' if self._start_paused else 'running'
+        self.stepper.start(paused=self._start_paused)
         self._refresh_live()
         self._watch_timer = self.create_timer(0.1, self._watch)
         if self.cfg['diagnostics_period'] > 0:
@@ -314,40 +317,51 @@ class PlantNode(Node):
         self.get_logger().info(f'started at t = 0' + (f' with controller {self.bound}' if self.bound else '')
                                + (' (paused)' if self._start_paused else ''))
         self._diagnostics(DiagnosticStatus.OK, 'started')
-        self._progress_wall = self._last_cmd_wall = time.monotonic()
         self._publish_state()
         if self.state == 'running':
-            self._run()
+            self.stepper.run()
 
     def _drop_step_timer(self):
         if self._step_timer is not None:
             self.destroy_timer(self._step_timer)
             self._step_timer = None
 
-    def _run(self):
-        """Start stepping in the current mode (after start, resume or a real_time_factor change)."""
+    def _schedule(self, kind):
+        """What the stepper needs driven next: a free-run timer (lockstep without a controller),
+        the realtime schedule (poll, or a one-period timer for executor loops that do not poll),
+        or nothing."""
         self._drop_step_timer()
-        self._rt_active = False
-        if self.lockstep and self.wait_cmd:
-            if self._pending is not None:
-                u, self._pending = self._pending, None
-                self._advance(u)
-        elif self.lockstep:
-            self._step_timer = self.create_timer(0.0005, self._free_run)
-        elif self.wait_cmd and not self._rt_commanded:
-            self._rt_waiting = True     # the schedule starts with the controller's answer to this state
-        else:
-            self._rt_waiting = False
-            self._w0, self._k0 = time.monotonic(), self.k
-            self._rt_active = True
-            self._next_wake = self._w0 + self.dt / self.cfg['real_time_factor']
-            if not self._polled:        # an executor loop that does not call poll (tests): a timer
-                self._step_timer = self.create_timer(self.dt / self.cfg['real_time_factor'], self._realtime_tick)
+        if kind == 'free_run':
+            self._step_timer = self.create_timer(0.0005, self.stepper.free_run)
+        elif kind == 'realtime' and not self._polled:   # an executor loop that does not call poll (tests)
+            self._step_timer = self.create_timer(self.stepper.period, self.stepper.tick)
+
+    def _stepper_event(self, name, **info):
+        """The stepper's events as log lines and /diagnostics statuses."""
+        log = self.get_logger()
+        if name == 'held':
+            if self._warn['held']():
+                log.warning(f't={info["t"]:.3f} s: no answer to this state within {self.cfg["command_wait"]:g} '
+                            f'periods: stepping with the older command ({info["held"]} held so far)')
+        elif name == 'behind':
+            if self._warn['late']():
+                log.warning(f't={info["t"]:.3f} s: behind real time ({info["late"]} late steps so far; '
+                            'catching up by stepping at once)')
+                self._diagnostics(DiagnosticStatus.WARN, 'behind real time')
+        elif name == 'zero_effort':
+            log.warning(f"no valid effort_command for {info['timeout']:g} s: applying zero effort")
+            self._diagnostics(DiagnosticStatus.WARN, 'no command: applying zero effort')
+        elif name == 'command_resumed':
+            log.info('effort_command resumed')
+        elif name == 'start_without_command':
+            log.warning(f"no effort_command within {info['timeout']:g} s of the start: "
+                        'the real-time schedule starts with zero effort')
+            self._diagnostics(DiagnosticStatus.WARN, 'no command: applying zero effort')
 
     # ------------------------------------------------------------------ publishing
     def _publish_state(self):
         m = self.model
-        k = self.k
+        k = self.stepper.k
         t_ns = k * self.dt_ns
         t = t_ns * 1e-9
         q, qd = m.measure(self.x)
@@ -392,7 +406,7 @@ class PlantNode(Node):
             # the plant process's CPU time per step (all its threads: DDS included), first to last step
             v['cpu_per_step_s'] = (self._c_last - self._c_first) / (c['steps'] - 1)
         if not self.lockstep:
-            v['max_lateness_s'] = self._max_late
+            v['max_lateness_s'] = self.stepper.max_late
         for key in ('late_steps', 'late_steps_after_grace', 'held_commands', 'rejected_commands',
                     'foreign_commands', 'stale_commands', 'resets'):
             v[key] = c[key]
@@ -418,16 +432,16 @@ class PlantNode(Node):
         if self.state == 'done':
             return
         level, text = DiagnosticStatus.OK, self.state
-        if self._behind:
+        st = self.stepper
+        if st.behind:
             level, text = DiagnosticStatus.WARN, 'behind real time'
-        elif self._no_cmd:
-            level, text = DiagnosticStatus.WARN, f'no command for {time.monotonic() - self._progress_wall:.1f} s'
-        elif self.state == 'running' and self._timed_out_rt():
+        elif st.no_cmd:
+            level, text = DiagnosticStatus.WARN, f'no command for {time.monotonic() - st.progress_wall:.1f} s'
+        elif self.state == 'running' and st.timed_out():
             level, text = DiagnosticStatus.WARN, 'no command: applying zero effort'
         self._diagnostics(level, text)
 
     def _finish(self):
-        self.state = 'done'
         self._stop_stepping()
         self._diagnostics(DiagnosticStatus.OK, 'finished')
         s = self.stats()
@@ -436,7 +450,7 @@ class PlantNode(Node):
                 if 'steps_per_s' in s else 'rate n/a')
         self.get_logger().info(
             f'finished: {c["steps"]} steps to t = {s["t"]:.6g} s ({s.get("wall_s", 0.0):.3f} s wall, {rate}), '
-            f'late steps {c["late_steps"]}' + (f' (worst {1e3 * self._max_late:.3g} ms late), held commands '
+            f'late steps {c["late_steps"]}' + (f' (worst {1e3 * self.stepper.max_late:.3g} ms late), held commands '
                                                 f'{c["held_commands"]}' if not self.lockstep else '') +
             f', commands rejected {c["rejected_commands"]}, foreign '
             f'{c["foreign_commands"]}, stale {c["stale_commands"]}')
@@ -445,7 +459,6 @@ class PlantNode(Node):
 
     def _fail(self, text, code=3):
         self.error = text
-        self.state = 'done'
         self._stop_stepping()
         self._diagnostics(DiagnosticStatus.ERROR, text)
         self.exit_code = code
@@ -453,18 +466,20 @@ class PlantNode(Node):
         self.finished = True
 
     def _stop_stepping(self):
-        self._rt_active = False
+        self.stepper.stop()
         for tmr in (self._step_timer, self._watch_timer, self._diag_timer):
             if tmr is not None:
                 tmr.cancel()
 
     # ------------------------------------------------------------------ stepping
-    def _advance(self, u):
+    def _advance(self, u) -> bool:
+        """The stepper's step: the model from t_k over one period with u (False: failed, stopped)."""
         t = self.t_ns * 1e-9
         try:
             self.x = self.model.step(t, self.x, u, self.dt)
         except ModelError as exc:
-            return self._fail(f't={t:.6f}s: {exc}')
+            self._fail(f't={t:.6f}s: {exc}')
+            return False
         now = time.monotonic()
         if self._w_first is None:
             self._w_first = now
@@ -473,10 +488,7 @@ class PlantNode(Node):
         self._w_last = now
         self._c_last = time.process_time()
         self.u_applied = u
-        self.k += 1
-        self.counts['steps'] += 1
-        self._progress_wall = now
-        self._publish_state()
+        return True
 
     def _parse_command(self, msg):
         """The command vector in input order, or None (rejected, counted, warned)."""
@@ -555,103 +567,7 @@ class PlantNode(Node):
             if u is None:
                 return
             t_ns = msgs.stamp_ns(msg.header.stamp)
-        if self.lockstep and self.wait_cmd:
-            if t_ns != self.k * self.dt_ns:
-                self.counts['stale_commands'] += 1
-                return
-            self.u = u
-            if st == 'paused':
-                if self._step_armed:
-                    self._step_armed = False
-                    self._advance(u)
-                else:
-                    self._pending = u
-                return
-            self._advance(u)
-        else:
-            self.u = u
-            self._cmd_t_ns = t_ns
-            self._last_cmd_wall = time.monotonic()
-            if self._rt_waiting and st == 'running':
-                self._rt_commanded = True
-                self._run()
-            elif st == 'running' and self._rt_active and t_ns == self.k * self.dt_ns:
-                self._realtime_tick()       # the answer a due step waits for: step now
-
-    def _free_run(self):
-        end = time.monotonic() + 0.005
-        while self.state == 'running' and time.monotonic() < end:
-            self._advance(self.u)
-
-    def _timed_out_rt(self):
-        return (self.wait_cmd and not self.lockstep and
-                time.monotonic() - self._last_cmd_wall > self.cfg['command_timeout'])
-
-    def _held_command(self):
-        if not self.wait_cmd:
-            return self.u               # commands are optional: the latest one, if any, is held
-        if self._timed_out_rt():
-            if not self._no_cmd:
-                self._no_cmd = True
-                self.get_logger().warning(f"no valid effort_command for {self.cfg['command_timeout']:g} s: "
-                                          'applying zero effort')
-                self._diagnostics(DiagnosticStatus.WARN, 'no command: applying zero effort')
-            return self.zero_u
-        if self._no_cmd:
-            self._no_cmd = False
-            self.get_logger().info('effort_command resumed')
-        return self.u
-
-    def _realtime_tick(self):
-        """Run every step that is due (step k at wall start + (k + 1) dt / real_time_factor).
-
-        Behind schedule it catches up by stepping at once, but yields to the executor after
-        one period of work so commands, services and diagnostics keep being served.
-        """
-        if self.state != 'running' or not self._rt_active:
-            return
-        period = self.dt / self.cfg['real_time_factor']
-        now = start = time.monotonic()
-        budget = max(period, 0.002)
-        late_now = on_time = False
-        wait = self.cfg['command_wait'] * period
-        while self.state == 'running':
-            due = self._w0 + (self.k - self._k0 + 1) * period
-            self._next_wake = due
-            if now < due:
-                on_time = True
-                break
-            if self.bound is not None and self._cmd_t_ns != self.k * self.dt_ns and not self._no_cmd:
-                if now < self._progress_wall + wait:
-                    self._next_wake = self._progress_wall + wait
-                    break                   # the answer to this state steps it (_on_command), or the next tick
-                self.counts['held_commands'] += 1
-                if self._warn['held']():
-                    self.get_logger().warning(
-                        f't={self.t_ns * 1e-9:.3f} s: no answer to this state within {self.cfg["command_wait"]:g} '
-                        f'periods: stepping with the older command ({self.counts["held_commands"]} held so far)')
-            lateness = now - due
-            if lateness > self._max_late:
-                self._max_late = lateness
-            if lateness > period:
-                late_now = True
-                self.counts['late_steps'] += 1
-                if self.t_ns * 1e-9 >= REALTIME_GRACE_S:
-                    self.counts['late_steps_after_grace'] += 1
-                if not self._behind:
-                    self._behind = True
-                    if self._warn['late']():
-                        self.get_logger().warning(
-                            f't={self.t_ns * 1e-9:.3f} s: behind real time ({self.counts["late_steps"]} late steps '
-                            'so far; catching up by stepping at once)')
-                        self._diagnostics(DiagnosticStatus.WARN, 'behind real time')
-            self._advance(self._held_command())
-            now = time.monotonic()
-            if now - start > budget:
-                self._next_wake = now       # yield to the executor once, then go on
-                break
-        if on_time and not late_now and self._behind:
-            self._behind = False
+        self.stepper.on_command(t_ns, u)
 
     def poll(self) -> float:
         """run_node's spin loop calls this before every wait: realtime, it runs the steps that are
@@ -662,39 +578,20 @@ class PlantNode(Node):
         The in-process harness calls it too; executor loops that do not (tests) get the timer."""
         if not self._polled:
             self._polled = True
-            if self._rt_active:             # not lockstep's free-run timer
+            if self.stepper.rt_active:      # not lockstep's free-run timer
                 self._drop_step_timer()
-        if not self._rt_active or self.state != 'running':
-            return 0.1
-        if time.monotonic() >= self._next_wake:
-            self._realtime_tick()
-            if not self._rt_active or self.state != 'running':
-                return 0.1
-        return min(0.1, max(0.0, self._next_wake - time.monotonic()))
+        return self.stepper.poll()
 
     def _watch(self):
         """Wall-paced checks: liveness of the lockstep loop, the publisher count, /clock consumers."""
         self._refresh_live()
-        if self._rt_waiting and self.state == 'running' and \
-                time.monotonic() - self._progress_wall > self.cfg['command_timeout']:
-            self.get_logger().warning(f"no effort_command within {self.cfg['command_timeout']:g} s of the start: "
-                                      'the real-time schedule starts with zero effort')
-            self._diagnostics(DiagnosticStatus.WARN, 'no command: applying zero effort')
-            self._rt_commanded = True
-            self._last_cmd_wall = time.monotonic() - 2 * self.cfg['command_timeout']   # zero effort, said once
-            self._no_cmd = True
-            self._run()
-        if self.state != 'running' or not (self.lockstep and self.wait_cmd):
-            return
-        waited = time.monotonic() - self._progress_wall
-        if waited <= self.cfg['command_timeout']:
-            if self._no_cmd:
-                self._no_cmd = False
+        waited = self.stepper.watch()
+        if waited is None:
             return
         gone = self.bound is not None and self.bound not in self.get_fully_qualified_node_names()
         who = f'controller {self.bound}' + (' has left the graph' if gone else ' is still on the graph')
-        if not self._no_cmd:
-            self._no_cmd = True
+        if not self.stepper.no_cmd:
+            self.stepper.no_cmd = True
             self._diagnostics(DiagnosticStatus.WARN, f'no command for {waited:.1f} s ({who})')
         if self._warn['nocmd']():
             self.get_logger().warning(f'no effort_command for {waited:.1f} s (waiting for the command stamped '
@@ -714,18 +611,9 @@ class PlantNode(Node):
             return res
         was = self.state
         self.x = self.x0.copy()
-        self.k = 0
-        self.u = self.zero_u.copy()
         self.u_applied = self.zero_u
-        self._pending = None
-        self._step_armed = False
-        self._no_cmd = False
-        self._rt_commanded = False
-        self._cmd_t_ns = -1
+        self.stepper.reset()
         self.episode += 1
-        self.counts['resets'] += 1
-        self.state = 'paused' if was == 'paused' else 'running'
-        self._progress_wall = self._last_cmd_wall = time.monotonic()
         self.get_logger().info(f'reset to the initial state at t = 0 (episode {self.episode})')
         self._diagnostics(DiagnosticStatus.OK, 'reset')
         self._publish_state()
@@ -734,7 +622,7 @@ class PlantNode(Node):
                 if tmr is not None:
                     tmr.reset()
         if self.state == 'running':
-            self._run()
+            self.stepper.run()
         res.success, res.message = True, f'reset to t = 0 (episode {self.episode})'
         return res
 
@@ -748,17 +636,13 @@ class PlantNode(Node):
             return res
         t = self.t_ns * 1e-9
         if req.data and self.state == 'running':
-            self.state = 'paused'
-            self._rt_active = False
-            self._drop_step_timer()
+            self.stepper.pause()
             self.get_logger().info(f'paused at t = {t:.6g} s')
             self._diagnostics(DiagnosticStatus.OK, 'paused')
         elif not req.data and self.state == 'paused':
-            self.state = 'running'
-            self._progress_wall = time.monotonic()
             self.get_logger().info(f'resumed at t = {t:.6g} s')
             self._diagnostics(DiagnosticStatus.OK, 'resumed')
-            self._run()
+            self.stepper.resume()
         res.success, res.message = True, f'{self.state} at t = {t:.6g} s'
         return res
 
@@ -767,16 +651,9 @@ class PlantNode(Node):
             res.success, res.message = False, f'step needs a paused plant (~/pause true); it is {self.state}'
             return res
         t0 = self.t_ns * 1e-9
-        if self.lockstep and self.wait_cmd:
-            if self._pending is not None:
-                u, self._pending = self._pending, None
-                self._advance(u)
-                res.message = f'stepped from t = {t0:.6g} s to t = {self.t_ns * 1e-9:.6g} s'
-            else:
-                self._step_armed = True
-                res.message = f'stepping from t = {t0:.6g} s when the command stamped t = {t0:.6g} s arrives'
+        if self.stepper.step_once() == 'armed':
+            res.message = f'stepping from t = {t0:.6g} s when the command stamped t = {t0:.6g} s arrives'
         else:
-            self._advance(self._held_command())
             res.message = f'stepped from t = {t0:.6g} s to t = {self.t_ns * 1e-9:.6g} s'
         res.success = self.error is None
         return res
@@ -798,9 +675,8 @@ class PlantNode(Node):
         self.cfg.update(new)
         for k, v in new.items():
             self.get_logger().info(f'parameter {k} set to {v}')
-        if 'real_time_factor' in new and new['real_time_factor'] != old_rtf and self.state == 'running' \
-                and not self.lockstep:
-            self._run()             # re-base the wall schedule at the new factor
+        if 'real_time_factor' in new and new['real_time_factor'] != old_rtf:
+            self.stepper.rate_changed()     # re-base the wall schedule at the new factor
         return params_result()
 
 
