@@ -24,7 +24,9 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-CASE_TIMEOUT_S = 10
+# a hang, not a slow case: a case takes well under a second on an idle machine; the bound is
+# generous so that a loaded one never trips it (the per-case seconds are printed, not asserted)
+CASE_TIMEOUT_S = 120
 LENGTHS = [0, 1, 7, 21, 2**31 - 1, 2**32 + 5, 2**63 - 1, 2**64 - 1]
 
 
