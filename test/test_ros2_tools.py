@@ -287,3 +287,55 @@ def test_param_set_dump_restart_and_services_on_a_hand_started_graph(ros2_ws, ro
         for proc in procs:
             proc.stop()
         w.close()
+
+
+def test_topic_echo_and_hz_then_ctrl_c_ends_every_node(ros2_ws, ros_domain, tmp_path):
+    """A realtime launch (60 s, stopped long before): `ros2 topic echo --once` prints a joint
+    state and a /diagnostics status, `ros2 topic hz` reports a rate (its value is not checked:
+    timing goes to bench/), then SIGINT to `ros2 launch` alone (as Ctrl-C, which reaches only the
+    launch when it runs under a supervisor) ends every node it started, and the plant prints
+    its final summary."""
+    d = ros_domain
+    la = ros2_ws.start(f'{LAUNCH} scenario:=continuum_circle_smbsc time_mode:=realtime duration:=60', d,
+                       tmp_path / 'launch.log')
+    try:
+        la.wait_for(r'started at t = 0 with controller', 120)
+        pids = launched_pids(la.text())
+        assert set(pids) == {'smbsc_controller-1', 'continuum_plant-2'}, pids
+        r = ros2_ws.run('ros2 topic echo --once /continuum/joint_states', d, timeout=60)
+        assert 'name:' in r.stdout and '- theta4' in r.stdout and 'position:' in r.stdout, r.stdout
+        r = ros2_ws.run('ros2 topic echo --once /diagnostics', d, timeout=60)
+        assert 'level:' in r.stdout and re.search(r"name: '(smbsc_controller|continuum_plant): ", r.stdout), r.stdout
+        hz = ros2_ws.start('ros2 topic hz /continuum/joint_states', d, tmp_path / 'hz.log')
+        try:
+            hz.wait_for(r'average rate: \d+\.\d+', 60)
+        finally:
+            hz.sigint()
+            hz.wait(20)
+        la.sigint()
+        assert la.wait(60) in (0, 1), la.text()[-2000:]
+        for name, pid in pids.items():
+            assert not pid_alive(pid), f'{name} (pid {pid}) still runs after the launch ended'
+        text = la.text()
+        assert re.search(r'\[continuum_plant-2\] .*stopped \(SIGINT\|interrupted\|signal\)'.replace('\\|', '|'), text) \
+            or 'finished: ' in text.split('sending signal')[-1], text[-3000:]
+    finally:
+        la.stop()
+
+
+def test_a_node_dying_makes_the_launch_exit_nonzero(ros2_ws, ros_domain, tmp_path):
+    """SIGKILL of the controller of a running lockstep launch: ros2 launch says which node died and
+    how, stops the plant and exits 1 (it exited 0 before, whatever its nodes did)."""
+    d = ros_domain
+    la = ros2_ws.start(f'{LAUNCH} scenario:=continuum_circle_smbsc duration:=600', d, tmp_path / 'launch.log')
+    try:
+        la.wait_for(r'started at t = 0 with controller', 120)
+        pids = launched_pids(la.text())
+        os.kill(pids['smbsc_controller-1'], signal.SIGKILL)
+        assert la.wait(60) == 1, la.text()[-3000:]
+        text = la.text()
+        assert '/continuum/smbsc_controller (controller) was killed by signal 9 before the plant finished' in text, \
+            text[-3000:]
+        assert not pid_alive(pids['continuum_plant-2'])
+    finally:
+        la.stop()
