@@ -22,6 +22,7 @@ COMMANDS = {
     'synth': ('admt_ros.synthesis.cli', 'mechanism synthesis (four-bar function generation)'),
     'draw': ('admt_ros.analysis.draw', "PNG of a plant's MarkerArray drawing at chosen times (no RViz needed)"),
     'validate': ('admt_ros.validate_cli', 'check scenario and study files without running them (docs/scenarios.md)'),
+    'warmup': ('admt_ros.warmup_cli', 'compile and cache the numba kernels the nodes use, once after an install'),
     'sweep': ('admt_ros.sweep_cli', 'run a parameter study (config/studies/*.yaml) locally or on a Dask cluster'),
 }
 REPRODUCE = {

@@ -26,6 +26,33 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 BIN = Path(sys.executable).parent
 
+GUIDE = REPO / 'docs' / 'guide' / 'ros.md'
+GUIDE_SECTION = '## With ROS 2 Jazzy'
+
+
+def guide_commands() -> list:
+    """The command lines of the ```bash blocks in docs/guide/ros.md's "With ROS 2 Jazzy" section
+    (every one is run by a test: test_ros2_tools.py::test_every_command_of_the_ros_guide_is_run)."""
+    text = GUIDE.read_text()
+    sec = text[text.index(GUIDE_SECTION):]
+    sec = sec[:sec.index('\n## ', 1)]
+    out, block = [], False
+    for line in sec.splitlines():
+        if line.startswith('```'):
+            block = not block and line.strip() == '```bash'
+            continue
+        if block and line.strip() and not line.lstrip().startswith('#'):
+            out.append(line.strip())
+    return out
+
+
+def guide(prefix: str) -> str:
+    """The one command of the guide's section that starts with ``prefix``."""
+    found = [c for c in guide_commands() if c.startswith(prefix)]
+    assert len(found) == 1, f'{len(found)} commands of docs/guide/ros.md start with {prefix!r}: {found}'
+    return found[0]
+
+
 #: verbs whose ros2cli implementation takes --no-daemon
 NO_DAEMON = {('param', 'dump'), ('param', 'get'), ('param', 'set'), ('param', 'list'), ('param', 'describe'),
              ('param', 'load'), ('node', 'list'), ('node', 'info'), ('topic', 'list'), ('topic', 'info'),
@@ -62,19 +89,23 @@ class Workspace:
         self.env = None
 
     def build(self):
-        """colcon build --symlink-install of this checkout (about 2 s)."""
+        """The guide's build: this checkout as src/admt_ros of a workspace in ``root``, its
+        `colcon build` (about 2 s of CPU), then the environment of its `source install/setup.bash`."""
         path = os.pathsep.join([str(BIN), os.environ.get('PATH', '')])
         env = dict(os.environ, PATH=path)
-        cmd = [shutil.which('colcon', path=path), '--log-base', str(self.root / 'log'), 'build', '--symlink-install',
-               '--base-paths', str(REPO), '--build-base', str(self.root / 'build'),
-               '--install-base', str(self.install), '--packages-select', 'admt_ros']
+        (self.root / 'src').mkdir(exist_ok=True)
+        (self.root / 'src' / 'admt_ros').symlink_to(REPO, target_is_directory=True)
+        cmd = shlex.split(guide('colcon build'))
+        cmd[0] = shutil.which('colcon', path=path)
         t0 = time.monotonic()
         r = subprocess.run(cmd, env=env, cwd=self.root, capture_output=True, text=True, timeout=300)
         self.build_s = time.monotonic() - t0
         if r.returncode:
             raise RuntimeError(f'colcon build failed ({r.returncode}): {r.stdout[-2000:]}{r.stderr[-2000:]}')
         # the environment of `source install/setup.bash` (what a ROS user does next)
-        out = subprocess.run(['bash', '-c', f'. {shlex.quote(str(self.install / "setup.bash"))} >/dev/null && env -0'],
+        src = guide('source ')
+        assert src == 'source install/setup.bash', src
+        out = subprocess.run(['bash', '-c', f'{src} >/dev/null && env -0'], cwd=self.root,
                              env=env, capture_output=True, timeout=60, check=True).stdout
         e = dict(kv.split('=', 1) for kv in out.decode().split('\0') if '=' in kv)
         venv = str(BIN.parent)
@@ -98,14 +129,22 @@ class Workspace:
         return with_no_daemon(argv)
 
     def run(self, cmd, domain: int, timeout: float = 60, check: bool = True, cwd=None) -> subprocess.CompletedProcess:
-        """Run a command to its end (stdout and stderr together in ``.stdout``)."""
-        r = subprocess.run(self.argv(cmd), env=self.environ(domain), cwd=cwd or self.root, stdout=subprocess.PIPE,
-                           stderr=subprocess.STDOUT, text=True, timeout=timeout, stdin=subprocess.DEVNULL)
+        """Run a command to its end in ``cwd`` (default: the workspace), stdout and stderr together
+        in ``.stdout``; ``CMD > FILE`` writes stdout (only) to FILE, as the shell would."""
+        out = None
+        if isinstance(cmd, str) and ' > ' in cmd:
+            cmd, out = cmd.split(' > ')
+        cwd = Path(cwd or self.root)
+        r = subprocess.run(self.argv(cmd), env=self.environ(domain), cwd=cwd, stdout=subprocess.PIPE,
+                           stderr=subprocess.PIPE if out else subprocess.STDOUT, text=True, timeout=timeout,
+                           stdin=subprocess.DEVNULL)
         if check and r.returncode != 0:
-            raise AssertionError(f'{cmd!r} exited {r.returncode}:\n{r.stdout[-3000:]}')
+            raise AssertionError(f'{cmd!r} exited {r.returncode}:\n{r.stdout[-3000:]}{r.stderr or ""}')
+        if out:
+            (cwd / out.strip()).write_text(r.stdout)
         return r
 
-    def start(self, cmd, domain: int, log: Path, cwd=None) -> 'Proc':
+    def start(self, cmd, domain: int | None, log: Path, cwd=None) -> 'Proc':
         """Start a long-running command (its own process group), output to ``log``."""
         f = open(log, 'w+')
         p = subprocess.Popen(self.argv(cmd), env=self.environ(domain), cwd=cwd or self.root, stdout=f,

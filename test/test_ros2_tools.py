@@ -22,7 +22,7 @@ import yaml
 from admt_ros.core import graph, scenario as scn
 from admt_ros.harness import ros_domain
 
-from ros2_ws import launched_pids, pid_alive
+from ros2_ws import guide, guide_commands, launched_pids, pid_alive
 
 SCENARIOS = sorted(p.stem for p in (Path(__file__).resolve().parents[1] / 'config' / 'scenarios').glob('*.yaml'))
 #: one scenario per plant kind, each with a controller where the kind has one
@@ -55,24 +55,38 @@ def test_launch_every_plant_kind_equals_admt_ros_run(ros2_ws, tmp_path):
     on its own domain, and cost about 26 s of CPU. 20 steps (0.02 s) are enough: a difference in
     the parameters or the wiring shows from the first command on.
     """
-    runs = []
+    doc_prr3 = guide(f'{LAUNCH} scenario:=prr3_rehab_fuzzy')        # ... duration:=0.2 record:=out/bag_prr3
+    m = re.fullmatch(rf'{LAUNCH} scenario:=prr3_rehab_fuzzy duration:=([\d.]+) record:=(\S+)', doc_prr3)
+    assert m, doc_prr3
+    runs, first = [], None
     with contextlib.ExitStack() as stack:
         for name in PER_KIND:
             da = stack.enter_context(ros_domain())
-            a, b = tmp_path / f'{name}_launch', tmp_path / f'{name}_run'
-            pa = ros2_ws.start(f'{LAUNCH} scenario:={name} duration:=0.02 record:={a}', da, tmp_path / f'{name}_l.log')
-            pb = ros2_ws.start(f'admt-ros run {name} --duration 0.02 --mode inprocess --record {b}', None, tmp_path / f'{name}_r.log')
-            runs.append((name, a, b, pa, pb))
+            dur, a = '0.02', tmp_path / f'{name}_launch'
+            cmd = f'{LAUNCH} scenario:={name} duration:={dur} record:={a}'
+            if name == 'prr3_rehab_fuzzy':
+                cmd, dur, a = doc_prr3, m.group(1), ros2_ws.root / m.group(2)
+            b = tmp_path / f'{name}_run'
+            pa = ros2_ws.start(cmd, da, tmp_path / f'{name}_l.log')
+            pb = ros2_ws.start(f'admt-ros run {name} --duration {dur} --mode inprocess --record {b}', None,
+                               tmp_path / f'{name}_r.log')
+            runs.append((name, dur, a, b, pa, pb))
+        # the guide's first launch (no recording): it runs to its end and exits 0
+        first = ros2_ws.start(guide(f'{LAUNCH} scenario:=continuum_circle_smbsc duration:='), stack.enter_context(
+            ros_domain()), tmp_path / 'first.log')
         try:
-            for name, a, b, pa, pb in runs:
+            for name, dur, a, b, pa, pb in runs:
                 assert pa.wait(120) == 0, pa.text()[-3000:]
                 assert pb.wait(120) == 0, pb.text()[-3000:]
+            assert first.wait(120) == 0, first.text()[-3000:]
         finally:
             for r in runs:
-                r[3].stop()
                 r[4].stop()
+                r[5].stop()
+            first.stop()
+    assert re.search(r'\[continuum_plant-2\] .*finished: 500 steps to t = 0\.5 s', first.text()), first.text()[-2000:]
     from admt_ros.harness import decode_raw
-    for name, a, b, pa, pb in runs:
+    for name, dur, a, b, pa, pb in runs:
         g = graph.build(scn.load(name), observers=None)
         data = [t for t in g.topics if t != '/diagnostics']
         ma, mb = (decode_raw(g, {t: v for t, v in bag_messages(x).items() if t in data}) for x in (a, b))
@@ -81,7 +95,7 @@ def test_launch_every_plant_kind_equals_admt_ros_run(ros2_ws, tmp_path):
             assert len(ma.get(t, [])) > 0, (name, t, sorted(ma))
             assert ma[t] == mb.get(t), (name, t, len(ma[t]), len(mb.get(t, [])))
         n = len(ma[f'{g.ns}/joint_states'])
-        assert n == 21 if g.scenario.dt in (None, 0.001) else n == 11, (name, n)
+        assert n == round(float(dur) / g.scenario.dt) + 1, (name, n)
         assert 'process has finished cleanly' in pa.text() and 'finished: ' in pa.text()
 
 
@@ -207,8 +221,6 @@ class Watcher:
         self._t.join(5)
 
 
-PLANT = 'ros2 run admt_ros continuum_plant --ros-args -p duration:=0.05 -p exit_on_end:=false -p start_paused:=true'
-CTRL = 'ros2 run admt_ros smbsc_controller --ros-args --params-file {share}/config/smbsc.yaml -p reference:=circle'
 SRV = 'ros2 service call /continuum/continuum_plant'
 
 
@@ -225,41 +237,45 @@ def test_param_set_dump_restart_and_services_on_a_hand_started_graph(ros2_ws, ro
     set` of the gain k1 to `3` (a double 3.0 for `ros2 param get`) and ~/reset (a second run, with
     other commands: the gain acts), then `ros2 param dump` of both nodes, both restarted from the
     dumps (dumped again: the same files), and a third run equal to the second state for state."""
-    share = ros2_ws.install / 'admt_ros' / 'share' / 'admt_ros'
     d = ros_domain
     w = Watcher(d)
     procs = []
     try:
-        plant = ros2_ws.start(PLANT, d, tmp_path / 'plant.log')
-        ctrl = ros2_ws.start(CTRL.format(share=share), d, tmp_path / 'ctrl.log')
+        plant_cmd = guide('ros2 run admt_ros continuum_plant --ros-args -p duration:=0.05')
+        assert '-p exit_on_end:=false -p start_paused:=true' in plant_cmd
+        plant = ros2_ws.start(plant_cmd, d, tmp_path / 'plant.log')
+        ctrl = ros2_ws.start(guide('ros2 run admt_ros smbsc_controller --ros-args --params-file install/'), d,
+                             tmp_path / 'ctrl.log')
         procs += [plant, ctrl]
         first = w.until(lambda s: len(s) >= 1, 120, 'the paused state at t = 0')
         assert [t for t, *_ in first] == [0]
-        r = ros2_ws.run(f'{SRV}/step std_srvs/srv/Trigger', d)
+        r = ros2_ws.run(guide(f'{SRV}/step '), d)
         assert 'success=True' in r.stdout and 'stepped from t = 0 s to t = 0.001 s' in r.stdout, r.stdout
         stepped = w.until(lambda s: len(s) >= 1, 30, 'the stepped state')
         assert [t for t, *_ in stepped] == [1_000_000]
         time.sleep(0.3)
         assert w.take() == []                   # paused: one step, no more
-        r = ros2_ws.run(f'{SRV}/pause std_srvs/srv/SetBool "{{data: false}}"', d)
+        r = ros2_ws.run(guide(f'{SRV}/pause '), d)
         assert 'success=True' in r.stdout, r.stdout
         st = w.until(lambda s: any(t == 50_000_000 for t, *_ in s), 60, 'the end of the run')
         run_a = [(t, e) for t, e, _ in first + stepped + st]
         assert [t for t, _ in run_a] == [k * 1_000_000 for k in range(51)]
-        r = ros2_ws.run('ros2 param set /continuum/smbsc_controller k1 3', d)
+        r = ros2_ws.run(guide('ros2 param set /continuum/smbsc_controller k1 3'), d)
         assert 'Set parameter successful' in r.stdout, r.stdout
-        r = ros2_ws.run('ros2 param get /continuum/smbsc_controller k1', d)
+        r = ros2_ws.run(guide('ros2 param get /continuum/smbsc_controller k1'), d)
         assert r.stdout.strip() == 'Double value is: 3.0', r.stdout
-        r = ros2_ws.run(f'{SRV}/reset std_srvs/srv/Trigger', d)
+        r = ros2_ws.run(guide(f'{SRV}/reset '), d)
         assert 'success=True' in r.stdout and 'episode 1' in r.stdout, r.stdout
         run_b = [(t, e) for t, e, _ in _run_to_end(w)]
         assert run_b[0] == run_a[0]             # the same initial state; from then on, the gain acts
         assert any(np.abs(np.subtract(eb, ea)).max() > 1e-6 for (_, ea), (_, eb) in zip(run_a[1:], run_b[1:]))
         dumps = {}
-        for fqn in ('/continuum/smbsc_controller', '/continuum/continuum_plant'):
-            r = ros2_ws.run(f'ros2 param dump {fqn}', d)
-            dumps[fqn] = yaml.safe_load(r.stdout)[fqn]['ros__parameters']
-            (tmp_path / f'{fqn.rsplit("/", 1)[1]}.yaml').write_text(r.stdout)
+        dump = guide('ros2 param dump /continuum/smbsc_controller > ')       # ... > smbsc_dump.yaml
+        ctrl_file = dump.split(' > ')[1]
+        ros2_ws.run(dump, d, cwd=tmp_path)
+        ros2_ws.run('ros2 param dump /continuum/continuum_plant > plant_dump.yaml', d, cwd=tmp_path)
+        for fqn, f in (('/continuum/smbsc_controller', ctrl_file), ('/continuum/continuum_plant', 'plant_dump.yaml')):
+            dumps[fqn] = yaml.safe_load((tmp_path / f).read_text())[fqn]['ros__parameters']
         c = dumps['/continuum/smbsc_controller']
         assert c['k1'] == 3.0 and isinstance(c['k1'], float) and c['joints'] == [] and c['reference']['kind'] == 'circle'
         assert c['reference']['radius'] == 1.0 and c['reference']['theta'][0] > 0
@@ -270,16 +286,17 @@ def test_param_set_dump_restart_and_services_on_a_hand_started_graph(ros2_ws, ro
             proc.sigint(group=True)
             assert proc.wait(30) == 0, proc.text()[-2000:]
         w.take()
-        plant = ros2_ws.start(f'ros2 run admt_ros continuum_plant --ros-args --params-file {tmp_path}/continuum_plant.yaml',
-                              d, tmp_path / 'plant2.log')
-        ctrl = ros2_ws.start(f'ros2 run admt_ros smbsc_controller --ros-args --params-file {tmp_path}/smbsc_controller.yaml',
-                             d, tmp_path / 'ctrl2.log')
+        plant = ros2_ws.start('ros2 run admt_ros continuum_plant --ros-args --params-file plant_dump.yaml', d,
+                              tmp_path / 'plant2.log', cwd=tmp_path)
+        restart = guide('ros2 run admt_ros smbsc_controller --ros-args --params-file smbsc_dump')
+        assert restart.endswith(ctrl_file), (restart, ctrl_file)
+        ctrl = ros2_ws.start(restart, d, tmp_path / 'ctrl2.log', cwd=tmp_path)
         procs += [plant, ctrl]
         w.until(lambda s: len(s) >= 1, 120, 'the paused state at t = 0 after the restart')
         for fqn, want in dumps.items():
             r = ros2_ws.run(f'ros2 param dump {fqn}', d)
             assert yaml.safe_load(r.stdout)[fqn]['ros__parameters'] == want, fqn
-        ros2_ws.run(f'{SRV}/pause std_srvs/srv/SetBool "{{data: false}}"', d)
+        ros2_ws.run(guide(f'{SRV}/pause '), d)
         st = w.until(lambda s: any(t == 50_000_000 for t, *_ in s), 60, 'the run after the restart')
         run_c = [(run_b[0][0], run_b[0][1])] + [(t, e) for t, e, _ in st]
         assert run_c == run_b                   # the dumps restart the same graph, bit for bit
@@ -296,17 +313,17 @@ def test_topic_echo_and_hz_then_ctrl_c_ends_every_node(ros2_ws, ros_domain, tmp_
     launch when it runs under a supervisor) ends every node it started, and the plant prints
     its final summary."""
     d = ros_domain
-    la = ros2_ws.start(f'{LAUNCH} scenario:=continuum_circle_smbsc time_mode:=realtime duration:=60', d,
+    la = ros2_ws.start(guide(f'{LAUNCH} scenario:=continuum_circle_smbsc time_mode:=realtime'), d,
                        tmp_path / 'launch.log')
     try:
         la.wait_for(r'started at t = 0 with controller', 120)
         pids = launched_pids(la.text())
         assert set(pids) == {'smbsc_controller-1', 'continuum_plant-2'}, pids
-        r = ros2_ws.run('ros2 topic echo --once /continuum/joint_states', d, timeout=60)
+        r = ros2_ws.run(guide('ros2 topic echo --once /continuum/joint_states'), d, timeout=60)
         assert 'name:' in r.stdout and '- theta4' in r.stdout and 'position:' in r.stdout, r.stdout
-        r = ros2_ws.run('ros2 topic echo --once /diagnostics', d, timeout=60)
+        r = ros2_ws.run(guide('ros2 topic echo --once /diagnostics'), d, timeout=60)
         assert 'level:' in r.stdout and re.search(r"name: '(smbsc_controller|continuum_plant): ", r.stdout), r.stdout
-        hz = ros2_ws.start('ros2 topic hz /continuum/joint_states', d, tmp_path / 'hz.log')
+        hz = ros2_ws.start(guide('ros2 topic hz /continuum/joint_states'), d, tmp_path / 'hz.log')
         try:
             hz.wait_for(r'average rate: \d+\.\d+', 60)
         finally:
@@ -339,3 +356,26 @@ def test_a_node_dying_makes_the_launch_exit_nonzero(ros2_ws, ros_domain, tmp_pat
         assert not pid_alive(pids['continuum_plant-2'])
     finally:
         la.stop()
+
+
+def test_every_command_of_the_ros_guide_is_run():
+    """Each command line of docs/guide/ros.md's "With ROS 2 Jazzy" section is the argument of
+    a ``guide(prefix)`` call of these tests (test/ros2_ws.py builds the workspace with the
+    guide's own colcon and source lines): found by reading the tests, so it holds whichever
+    tests a run selects."""
+    import ast
+    prefixes = set()
+    for f in (Path(__file__), Path(__file__).with_name('ros2_ws.py')):
+        for node in ast.walk(ast.parse(f.read_text())):
+            if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'guide' and node.args:
+                a = node.args[0]
+                if isinstance(a, ast.Constant):
+                    prefixes.add(a.value)
+                elif isinstance(a, ast.JoinedStr):     # f'{LAUNCH} ...', f'{SRV}/step '
+                    prefixes.add(''.join(v.value if isinstance(v, ast.Constant) else
+                                         {'LAUNCH': LAUNCH, 'SRV': SRV}.get(getattr(v.value, 'id', ''), '\0')
+                                         for v in a.values))
+    cmds = guide_commands()
+    assert len(cmds) >= 15, cmds
+    missing = [c for c in cmds if not any(c.startswith(p) for p in prefixes)]
+    assert not missing, f'commands of docs/guide/ros.md no test runs: {missing}'

@@ -28,7 +28,7 @@ from ..core.node_params import CONTROLLER_NODE_PARAMS
 from ..core.params import Param, ParameterError, validate
 from ..core.scenario import controller_model_params
 from . import msgs
-from .node_util import NameGuard, Throttle, declare, kind_main, params_result, refuse_undeclared
+from .node_util import JitNotice, NameGuard, Throttle, declare, kind_main, params_result, refuse_undeclared
 
 
 def plant_from_args(args, node_name: str, default: str = 'continuum') -> str:
@@ -139,8 +139,9 @@ class ControllerNode(Node):
         self.law = self._build_law(self._law_values)
         refuse_undeclared(self, name)
         # warm up (compiled kernels load on first call) before the handshake can succeed
-        r0 = self.reference(0.0)
-        self.law.compute(0.0, np.array(r0.q, float), np.array(r0.qd, float), r0)
+        with JitNotice(self.get_logger()):
+            r0 = self.reference(0.0)
+            self.law.compute(0.0, np.array(r0.q, float), np.array(r0.qd, float), r0)
         self.law.reset()
         self.law_kind = law_kind
         self.joint_names = tuple(self.plant.joint_names)

@@ -272,6 +272,50 @@ class NameGuard:
             self.done = True
 
 
+def cold_jit_modules(prefix: str = 'admt_ros') -> list:
+    """Loaded modules (under ``prefix``) holding numba functions with ``cache=True`` of which not one
+    is cached yet: no index file of the module in its cache folder (``__pycache__`` beside it),
+    as after a copying install. Their first calls compile (20-60 s for a plant)."""
+    numba = sys.modules.get('numba')
+    if numba is None:
+        return []
+    from numba.core.registry import CPUDispatcher
+    cold = []
+    for name, mod in sorted(sys.modules.items()):
+        if mod is None or not (name == prefix or name.startswith(prefix + '.')):
+            continue
+        caches = [obj._cache for obj in list(vars(mod).values()) if isinstance(obj, CPUDispatcher)]
+        index = [getattr(getattr(c, '_cache_file', None), '_index_path', None) for c in caches]
+        index = [p for p in index if p]
+        if index and not any(os.path.exists(p) for p in index):
+            cold.append((name, os.path.dirname(index[0])))
+    return cold
+
+
+class JitNotice:
+    """``with JitNotice(logger):`` around a node's warm-up: when its kernels are not cached yet,
+    one line before (what is compiled, where it is cached, that it happens once) and one after
+    (how long it took), so a first start after an install is not a silent minute."""
+
+    def __init__(self, logger, prefix: str = 'admt_ros'):
+        self.logger = logger
+        self.cold = cold_jit_modules(prefix)
+
+    def __enter__(self):
+        self.t0 = time.monotonic()
+        if self.cold:
+            names = ', '.join(n.rsplit('.', 1)[-1] for n, _ in self.cold)
+            self.logger.info(f'compiling the numba kernels of {names} once (none cached yet in '
+                             f'{self.cold[0][1]}: a first start after an install; 20-60 s, later starts load them; '
+                             '`admt-ros warmup` compiles every scenario\'s kernels ahead)')
+        return self
+
+    def __exit__(self, *exc):
+        if self.cold and exc[0] is None:
+            self.logger.info(f'numba kernels compiled and cached in {time.monotonic() - self.t0:.1f} s')
+        return False
+
+
 def fail(node_name: str, exc: Exception) -> int:
     print(f'{node_name}: error: {exc}', file=sys.stderr, flush=True)
     return 2

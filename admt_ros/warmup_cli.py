@@ -1,0 +1,49 @@
+"""`admt-ros warmup [SCENARIO ...]`: compile and cache, once, the numba kernels the nodes use.
+
+The plants and laws compile their kernels on first use and cache them beside the sources
+(``__pycache__``, numba's ``cache=True``). A fresh install (a copying ``colcon build``, a new
+clone) has an empty cache, so the first start of each node would spend 20-60 s compiling. This
+command makes the calls a node makes at start-up (the plant's step, outputs, markers and
+diagnostics; the reference and the law) for every shipped scenario, or the ones named, and says
+what it compiled; afterwards nodes start in about a second. ``ros2 run admt_ros admt-ros warmup``
+runs it from a colcon install.
+"""
+from __future__ import annotations
+
+import time
+
+
+def add_arguments(p):
+    p.add_argument('scenarios', nargs='*', metavar='SCENARIO',
+                   help='scenario names or paths (default: every shipped scenario, config/scenarios/)')
+
+
+def warm_up(s) -> None:
+    """What the plant and controller nodes of scenario ``s`` call at start-up, once."""
+    import numpy as np
+
+    from .core import scenario as scn
+    plant, ctrl, ref = scn.build(s)
+    dt = s.dt or plant.default_dt
+    x0 = np.array(plant.initial_state(), float)
+    plant.step(0.0, x0.copy(), np.zeros(len(plant.input_names)), dt)
+    plant.outputs(0.0, x0)
+    plant.markers(0.0, x0)
+    plant.diagnostics(0.0, x0)
+    if ctrl is not None and ref is not None:
+        r0 = ref(0.0)
+        ctrl.compute(0.0, np.array(r0.q, float), np.array(r0.qd, float), r0)
+
+
+def run(args) -> int:
+    from .core import scenario as scn
+    names = args.scenarios or scn.list_scenarios()
+    print(f'admt-ros warmup: compiling the numba kernels of {len(names)} scenarios once (cached beside the '
+          'sources; later node starts load them)', flush=True)
+    t_all = time.monotonic()
+    for name in names:
+        t0 = time.monotonic()
+        warm_up(scn.load(name))
+        print(f'  {name}: {time.monotonic() - t0:.1f} s', flush=True)
+    print(f'admt-ros warmup: done in {time.monotonic() - t_all:.1f} s', flush=True)
+    return 0
