@@ -54,14 +54,39 @@ def b64(data: bytes) -> str:
     return base64.b64encode(data).decode()
 
 
-def run_client(port, plan, tmp, timeout=240):
+def run_client(port, plan, tmp, on_mark=None):
+    """Run the plan; ``on_mark(name)`` is called when the client reaches a mark (it waits for a
+    file the caller writes after, with a wait_file step)."""
     pf = tmp / f'plan_{port}.json'
     pf.write_text(json.dumps(plan))
-    p = subprocess.run(['node', str(CLIENT), f'ws://127.0.0.1:{port}', str(pf), '120'], capture_output=True,
-                       text=True, timeout=timeout)
-    events = [json.loads(line) for line in p.stdout.splitlines() if line.startswith('{')]
-    assert p.returncode == 0, (p.stdout[-2000:], p.stderr[-2000:])
+    p = subprocess.Popen(['node', str(CLIENT), f'ws://127.0.0.1:{port}', str(pf), '120'], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    events = []
+    try:
+        for line in p.stdout:
+            if line.startswith('{'):
+                events.append(json.loads(line))
+                if events[-1]['ev'] == 'mark' and on_mark is not None:
+                    on_mark(events[-1]['name'])
+        err = p.stderr.read()
+        p.wait(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 0, (events[-5:], err[-2000:])
     return events
+
+
+def ros2_param_set(domain, node, name, value):
+    """The real `ros2 param set` (ros2cli, installed by `make ros2-tools`): (exit status, its line),
+    or None where ros2cli is not installed."""
+    ros2 = Path(sys.executable).with_name('ros2')
+    if not ros2.exists() and shutil.which('ros2') is None:
+        return None
+    p = subprocess.run([str(ros2) if ros2.exists() else 'ros2', 'param', 'set', '--no-daemon', node, name, value],
+                       env=dict(env(), ROS_DOMAIN_ID=str(domain)), capture_output=True, text=True, timeout=60)
+    return p.returncode, (p.stderr.strip() or p.stdout.strip()).splitlines()[-1]
 
 
 def decoder(events, topic):
@@ -91,6 +116,8 @@ PLAN = [
     {'op': 'mark', 'name': 'stepped'},
     {'op': 'get_params', 'names': [K1, f'{PLANT}.real_time_factor']},
     {'op': 'set_params', 'params': [{'name': K1, 'value': -1.0, 'type': 'float64'}]},
+    {'op': 'mark', 'name': 'ros2'},
+    {'op': 'wait_file', 'path': '{ros2_done}'},
     {'op': 'set_params', 'params': [{'name': K1, 'value': 25.0, 'type': 'float64'}]},
     {'op': 'call', 'service': f'{PLANT}/pause', 'request': b64(b'\x00\x01\x00\x00\x00')},
     {'op': 'mark', 'name': 'resumed'},
@@ -101,22 +128,33 @@ PLAN = [
 @pytest.fixture(scope='module')
 def live(tmp_path_factory):
     """One realtime run, recorded, with the view and one client driving it."""
+    from admt_ros.harness import ros_domain
     tmp = tmp_path_factory.mktemp('fox')
     port = free_port()
     bag = tmp / 'bag'
+    with ros_domain() as domain:      # a free id, given to the run (which locks it again)
+        pass
+    done = tmp / 'ros2_done'
+    plan = json.loads(json.dumps(PLAN).replace('{ros2_done}', str(done)))
+    ros2 = {}
+
+    def on_mark(name):                # the graph is paused here: the real ros2 param set, then on
+        if name == 'ros2':
+            ros2['set'] = ros2_param_set(domain, K1.rpartition('.')[0], 'k1', '-1.0')
+            done.write_text('')
     run = subprocess.Popen(ADMT + ['run', 'continuum_circle_smbsc', '--time-mode', 'realtime', '--duration', '3',
                                    '--record', str(bag), '--json', str(tmp / 'run.json'), '--foxglove',
-                                   '--foxglove-port', str(port)],
+                                   '--foxglove-port', str(port), '--domain-id', str(domain)],
                            env=env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
-        events = run_client(port, PLAN, tmp)
+        events = run_client(port, plan, tmp, on_mark)
         out, _ = run.communicate(timeout=240)
     finally:
         if run.poll() is None:
             run.kill()
             run.communicate()
     assert run.returncode == 0, out[-3000:]
-    return {'events': events, 'out': out, 'bag': bag, 'summary': json.loads((tmp / 'run.json').read_text()),
+    return {'events': events, 'out': out, 'bag': bag, 'ros2': ros2.get('set'), 'summary': json.loads((tmp / 'run.json').read_text()),
             'port': port, 'tmp': tmp}
 
 
@@ -198,8 +236,8 @@ def test_pause_then_step_through_the_view(live):
     t_pause = float(re.match(r'paused at t = (\S+) s', pause.message).group(1))
     t0, t1 = map(float, re.match(r'stepped from t = (\S+) s to t = (\S+) s', step.message).groups())
     assert t0 == pytest.approx(t_pause) and t1 == pytest.approx(t_pause + 0.001)
-    marks = [i for i, e in enumerate(ev) if e['ev'] == 'mark']
-    paused, stepped, resumed = marks
+    marks = {e['name']: i for i, e in enumerate(ev) if e['ev'] == 'mark'}
+    paused, resumed = marks['paused'], marks['resumed']
     between = [stamp(dec(base64.b64decode(e['data']))) * 1e-9 for e in ev[paused:resumed]
                if e['ev'] == 'message' and e['topic'] == f'{NS}/joint_states']
     assert between and max(between) == pytest.approx(t1)       # the one step, and nothing else, while paused
@@ -218,7 +256,10 @@ def test_parameters_through_the_view(live):
     with pytest.raises(ParameterError) as exc:
         coerce(next(p for p in SMBSC.PARAMS if p.name == 'k1'), -1.0, {})
     errors = [e['message'] for e in ev if e['ev'] == 'status' and e['level'] == 2]
-    assert errors == [f'Setting parameter {K1} failed: {exc.value}']    # the node's own one-line reason
+    assert errors == [f'{K1}: Setting parameter failed: {exc.value}']   # the node's own one-line reason
+    if live['ros2'] is None:
+        pytest.skip('ros2cli is not installed (make ros2-tools): the same set through `ros2 param set` not run')
+    assert live['ros2'] == (0, f'Setting parameter failed: {exc.value}')   # what the real tool prints
     assert vals[1]['parameters'][0]['value'] == pytest.approx(20.0)     # refused: unchanged
     assert vals[2]['parameters'][0]['value'] == pytest.approx(25.0)
 

@@ -556,7 +556,7 @@ class FoxgloveServer(Node):
                     self.get_logger().info(f'set {full} = {rp.value}')
                 else:
                     # the node's own one-line reason, as `ros2 param set` prints it
-                    self.server.publish_status(f'Setting parameter {full} failed: {r.reason}', StatusLevel.Error)
+                    self.server.publish_status(f'{full}: Setting parameter failed: {r.reason}', StatusLevel.Error)
                     self.get_logger().warning(f'set {full} = {rp.value} refused: {r.reason}')
                 names.append(full)
         return self.get_parameters(names) if names else []

@@ -8,7 +8,7 @@
 // Plan steps: {"op": "subscribe", "topics": [...]}, {"op": "wait_messages", "topic", "count" | "more"},
 // {"op": "call", "service", "request" (base64 CDR)}, {"op": "get_params", "names"},
 // {"op": "set_params", "params": [{"name", "value", "type"?}]}, {"op": "sleep", "s"},
-// {"op": "mark", "name"}. Usage: node client.js ws://HOST:PORT PLAN.json [connect_timeout_s]
+// {"op": "mark", "name"}, {"op": "wait_file", "path"}. Usage: node client.js ws://HOST:PORT PLAN.json [connect_timeout_s]
 'use strict';
 const { FoxgloveClient } = require('@foxglove/ws-protocol');
 const WebSocket = require('ws');
@@ -153,6 +153,8 @@ async function main() {
       await sleep(1000 * step.s);
     } else if (step.op === 'mark') {
       out({ ev: 'mark', name: step.name });
+    } else if (step.op === 'wait_file') {        // the test does something meanwhile (e.g. ros2 param set)
+      await until(() => fs.existsSync(step.path), 1000 * (step.timeout || 60), `the file ${step.path}`);
     } else if (step.op === 'wait_close') {
       await until(() => closed, 1000 * (step.timeout || 120), 'the server to close');
     }
