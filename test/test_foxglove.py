@@ -115,6 +115,7 @@ PLAN = [
     {'op': 'sleep', 's': 0.5},
     {'op': 'mark', 'name': 'stepped'},
     {'op': 'get_params', 'names': [K1, f'{PLANT}.real_time_factor']},
+    {'op': 'get_params', 'names': []},                  # every node's (Foxglove's Parameters panel)
     {'op': 'set_params', 'params': [{'name': K1, 'value': -1.0, 'type': 'float64'}]},
     {'op': 'mark', 'name': 'ros2'},
     {'op': 'wait_file', 'path': '{ros2_done}'},
@@ -253,6 +254,10 @@ def test_parameters_through_the_view(live):
     vals = [e for e in ev if e['ev'] == 'parameters']
     got = {p['name']: p['value'] for p in vals[0]['parameters']}
     assert got[K1] == pytest.approx(20.0) and got[f'{PLANT}.real_time_factor'] == pytest.approx(1.0)
+    every = {p['name']: p['value'] for p in vals[1]['parameters']}
+    assert every[K1] == got[K1] and f'{PLANT}.dt' in every and '/bag_recorder.output' in every
+    assert not any(n.startswith('/foxglove_server.') or n.startswith('/admt_harness.') for n in every)
+    vals = vals[1:]
     with pytest.raises(ParameterError) as exc:
         coerce(next(p for p in SMBSC.PARAMS if p.name == 'k1'), -1.0, {})
     errors = [e['message'] for e in ev if e['ev'] == 'status' and e['level'] == 2]
