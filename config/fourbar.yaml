@@ -37,4 +37,4 @@
     rtol: 1.0e-08   # relative tolerance of the adaptive integrator
     atol: 1.0e-10   # absolute tolerance (rad, rad/s)
     max_substep: 0.001   # s, largest internal step
-    marker_exaggeration: 40.0   # scale of the clearance drawing in the markers
+    marker_exaggeration: 10.0   # scale of the clearance drawing in the markers (0.5 mm drawn as 5 mm)

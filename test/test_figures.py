@@ -44,7 +44,7 @@ def test_draw_two_views(tmp_path, scenario, times):
     png = tmp_path / 'd.png'
     assert main(['draw', scenario, '--times', *times, '--png', str(png)]) == 0
     img = mpimg.imread(png)
-    assert img.shape[1] > 1.7 * img.shape[0]          # two views side by side
+    assert img.shape[1] > 1.2 * img.shape[0]          # two views: side by side, or a long one above the other
     _check(tmp_path, ['d.png'], min_kb=10)
 
 
@@ -106,3 +106,18 @@ def test_sweep_heat_maps_share_one_scale():
     n = _heat_norm([3.7e6, 3.84e6, 1.2e6])
     assert not isinstance(n, LogNorm) and (n.vmin, n.vmax) == (1.2e6, 3.84e6)
     assert _log_scale([13, 1900]) and not _log_scale([13, 370]) and not _log_scale([-1.0, 500.0])
+
+
+@pytest.mark.parametrize('scenario', ['train_passenger', 'train_freight', 'fourbar_clearance', 'fourbar_ideal',
+                                      'prr3_rehab_fuzzy', 'continuum_circle_smbsc'])
+def test_drawing_colour_key_names_every_colour_the_markers_use(scenario):
+    """`admt-ros draw`'s colour key (the plant's marker_key) is the markers' own colours, each
+    named once; the four-bar journal's modes are keyed though only one shows at a time."""
+    import numpy as np
+    from admt_ros.core import scenario as scn
+    plant = scn.build(scn.load(scenario))[0]
+    x = np.asarray(plant.initial_state(), float)
+    used = {tuple(round(c, 3) for c in m.color[:3]) for m in plant.markers(0.0, x)}
+    key = {tuple(round(c, 3) for c in col[:3]): lab for lab, col in plant.marker_key()}
+    assert used <= set(key), (used - set(key))
+    assert len(key) == len(plant.marker_key())          # no colour keyed twice under two names

@@ -9,7 +9,7 @@ import textwrap
 from pathlib import Path
 
 import numpy as np
-from ..core.cliargs import non_negative
+from ..core.cliargs import non_negative, positive
 
 PLANES = {'xz': (0, 2), 'xy': (0, 1), 'yz': (1, 2)}
 
@@ -77,11 +77,26 @@ def _solid(ax, s, i, j, col):
 VIEWS = {'train': (('xz', 'side-on'), ('yz', 'end-on')), 'prr3': (('xz', 'along the rails'), ('yz', 'across the rails'))}
 
 
-def draw_scenario(name: str, times, png: str, plane: str | None = None) -> str:
+def _extent(specs_list, plane):
+    """(xlim, ylim) the frames fill in a plane (drawn once on a scratch axis)."""
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots()
+    for specs in specs_list:
+        draw(ax, specs, plane)
+    ax.margins(0.06)
+    ax.autoscale_view()
+    lims = ax.get_xlim(), ax.get_ylim()
+    plt.close(fig)
+    return lims
+
+
+def draw_scenario(name: str, times, png: str, plane: str | None = None, exaggeration: float | None = None) -> str:
     from ..core import scenario as scn
     from ..core.sim import simulate
     from .plots import pyplot, save_png
     s = scn.load(name)
+    if exaggeration is not None:
+        s.plant.params = {**s.plant.params, 'marker_exaggeration': float(exaggeration)}
     plant, ctrl, ref = scn.build(s)
     times = sorted(float(t) for t in times)
     res = simulate(plant, ctrl, ref, duration=max(times[-1], plant.default_dt), dt=s.dt, record_outputs=False)
@@ -107,30 +122,53 @@ def draw_scenario(name: str, times, png: str, plane: str | None = None) -> str:
         list(VIEWS.get(s.plant.kind, ((best_plane(frames[-1]), None),)))
     plt = pyplot()
     from matplotlib.lines import Line2D
-    alphas = [0.35 + 0.65 * (n + 1) / len(frames) for n in range(len(frames))]
-    width = 12.0 if len(views) > 1 else 7.5
-    fig, axes = plt.subplots(1, len(views), figsize=(width, 6.0), squeeze=False, layout='constrained')
-    ext = []
-    for ax, (pl, view) in zip(axes[0], views):
+    from matplotlib.patches import Patch
+    # earlier times fainter, over a range wide enough to tell three or four apart
+    alphas = [1.0] if len(frames) == 1 else list(np.linspace(0.25, 1.0, len(frames)))
+    lims = [_extent(frames, pl) for pl, _ in views]
+    aspect = [abs(xl[1] - xl[0]) / max(abs(yl[1] - yl[0]), 1e-12) for xl, yl in lims]
+    key = list(getattr(plant, 'marker_key', lambda: [])())
+    width = 12.0 if len(views) > 1 else 8.0
+    stacked = len(views) == 2 and aspect[0] > 3.0      # a long side view on top, the end view below
+    if stacked:
+        h_top = 0.95 * width / aspect[0]
+        h_bot = min(3.0, 0.45 * width / max(aspect[1], 0.3))
+        fig = plt.figure(figsize=(width, h_top + h_bot + 1.9), layout='constrained')
+        gs = fig.add_gridspec(2, 2, height_ratios=[h_top, h_bot], width_ratios=[1.0, 1.0])
+        axes = [fig.add_subplot(gs[0, :]), fig.add_subplot(gs[1, 0])]
+        key_ax = fig.add_subplot(gs[1, 1])
+        key_ax.axis('off')
+    else:
+        ratios = [float(np.clip(r, 0.6, 3.0)) for r in aspect]
+        cols = len(views) + (1 if key else 0)
+        wr = ratios + ([0.45] if key else [])
+        panel_h = max(0.8 * width * q / sum(wr) / r for q, r in zip(ratios, aspect))
+        fig, axs = plt.subplots(1, cols, figsize=(width, float(np.clip(panel_h + 1.9, 3.8, 8.5))), squeeze=False,
+                                layout='constrained', gridspec_kw={'width_ratios': wr})
+        axes = list(axs[0, :len(views)])
+        key_ax = axs[0, -1] if key else None
+        if key_ax is not None:
+            key_ax.axis('off')
+    for ax, (pl, view), (xl, yl) in zip(axes, views, lims):
         for n, specs in enumerate(frames):
             draw(ax, specs, pl, alpha=alphas[n])
+        ax.set_xlim(xl)
+        ax.set_ylim(yl)
         ax.set_xlabel(f'{pl[0]} [m]')
         ax.set_ylabel(f'{pl[1]} [m]')
-        ax.margins(0.06)
-        ax.autoscale_view()
         ax.set_aspect('equal', adjustable='box')
         ax.grid(alpha=.3)
         ax.set_title(view or f'{pl[0]}-{pl[1]} plane')
-        (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
-        ext.append(abs(x1 - x0) / max(abs(y1 - y0), 1e-12))
-    # panel widths follow each view's extent (equal scale in metres, no empty bands)
-    ratios = [float(np.clip(r, 1.0, 3.0)) for r in ext]
-    panel_h = max(0.85 * width * q / sum(ratios) / r for q, r in zip(ratios, ext))
-    axes[0, 0].get_gridspec().set_width_ratios(ratios)
-    fig.set_size_inches(width, float(np.clip(panel_h + 1.8, 3.8, 8.0)))
+    handles = [Patch(facecolor=tuple(c[:3]), edgecolor='k', lw=0.4, label=lab) for lab, c in key]
     if len(frames) > 1:
-        handles = [Line2D([0], [0], color='k', alpha=a, lw=3, label=f't = {t:g} s') for t, a in zip(ftimes, alphas)]
-        axes[0, 0].legend(handles=handles, loc='best', fontsize=8, title='time (later = darker)', title_fontsize=8)
+        coloured = [c for _, c in key if max(c[:3]) - min(c[:3]) > 0.2]     # not a grey: the shades show
+        base = tuple(coloured[0][:3]) if coloured else (0.2, 0.2, 0.2)
+        handles += [Line2D([0], [0], color=base, alpha=a, lw=3, label=f't = {t:g} s') for t, a in zip(ftimes, alphas)]
+    if handles and key_ax is not None:
+        key_ax.legend(handles=handles, loc='center left', fontsize=8, frameon=False,
+                      title='colour key' + (' (earlier times fainter)' if len(frames) > 1 else ''), title_fontsize=8)
+    elif handles:
+        axes[0].legend(handles=handles, loc='best', fontsize=8)
     note = getattr(plant, 'marker_note', lambda: '')()
     if not note and 'marker_exaggeration' in getattr(plant, 'params', {}):
         note = f'drawn detail magnified {plant.params["marker_exaggeration"]:g}x (marker_exaggeration)'
@@ -148,8 +186,11 @@ def add_arguments(p):
     p.add_argument('--times', nargs='+', type=non_negative('s'), default=[0.0], help='simulated times to draw [s]')
     p.add_argument('--png', required=True, help='output PNG path')
     p.add_argument('--plane', choices=tuple(PLANES), help='projection plane (default: the widest)')
+    p.add_argument('--exaggeration', type=positive(), metavar='X',
+                   help="magnification of the drawn detail (the plant's marker_exaggeration: train deflections, "
+                        'four-bar clearance; default: the scenario\'s)')
 
 
 def run(args) -> int:
-    print(f'wrote {draw_scenario(args.scenario, args.times, args.png, args.plane)}')
+    print(f'wrote {draw_scenario(args.scenario, args.times, args.png, args.plane, args.exaggeration)}')
     return 0

@@ -62,7 +62,7 @@ def _get(store, suffix):
 
 
 def plots(store, rep, outdir, notes: list | None = None) -> list[str]:
-    from .plots import pyplot, save_png
+    from .plots import plain_log_ticks, pyplot, save_png
     plt = pyplot()
     out = Path(outdir)
     files: list = []
@@ -96,11 +96,23 @@ def plots(store, rep, outdir, notes: list | None = None) -> list[str]:
                          + '; the map needs at least 2 (record at least 2 drive periods)')
         f, P = power_spectrum(js.t, qd[:, 1])
         fig, ax = plt.subplots(figsize=(9, 4))
-        ax.semilogy(f[1:], P[1:] + 1e-300, lw=0.7)
-        ax.set_xlim(0, min(f[-1], 200.0))
-        ax.set_xlabel('f [Hz]')
+        # log frequency: the drive harmonics (a few Hz) and the contact content (hundreds of Hz) both
+        # read; on a linear axis to Nyquist the low harmonics filled its left eighth
+        ax.loglog(f[1:], P[1:] + 1e-300, lw=0.8)
+        ax.set_xlim(f[1], f[-1])
+        top = float(np.max(P[1:])) if len(P) > 1 else 1.0
+        ax.set_ylim(max(float(np.min(P[1:][P[1:] > 0])) if np.any(P[1:] > 0) else top * 1e-10, top * 1e-10),
+                    top * 3.0)
+        if T:
+            for k in range(1, 6):
+                if k / T <= f[-1]:
+                    ax.axvline(k / T, color='0.5', ls=':', lw=0.8, label='drive frequency 1/T and harmonics' if k == 1 else None)
+            ax.legend(loc='lower left', fontsize=8)
+        plain_log_ticks(ax, 'x')
+        ax.set_xlabel('f [Hz] (log scale, first bin to Nyquist)')
         ax.set_ylabel('PSD of ω3 [(rad/s)²/Hz]')
-        ax.set_title('Power spectrum of the coupler angular velocity (Hann window)')
+        ax.set_title('Power spectrum of the coupler angular velocity (Hann window)'
+                     + (f'; drive period T = {T:.4g} s' if T else ''))
         save_png(fig, out / 'fourbar_spectrum.png', files)
     if ct is not None:
         lab = list(ct.labels)

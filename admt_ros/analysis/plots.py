@@ -53,6 +53,34 @@ def plain_log_ticks(ax, axis: str = 'y') -> None:
     a.set_minor_formatter(FuncFormatter(minor))
 
 
+def chattering(y, ratio: float = 50.0) -> bool:
+    """Whether a signal switches so fast that a line plot is a solid band: its total variation
+    exceeds ``ratio`` times its range (a smooth signal has a few ranges)."""
+    y = np.asarray(y, float)
+    y = y[np.isfinite(y)]
+    if y.size < 3:
+        return False
+    span = float(np.ptp(y))
+    return span > 0 and float(np.sum(np.abs(np.diff(y)))) > ratio * span
+
+
+def envelope(t, y, bins: int = 400):
+    """(t_centre, min, max, mean) of y over up to ``bins`` equal time bins (t ascending): a
+    chattering signal drawn as the band it fills and the mean it acts with."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    n = max(1, min(bins, len(t) // 2))
+    edges = np.linspace(t[0], t[-1], n + 1)
+    k = np.clip(np.searchsorted(edges, t, side='right') - 1, 0, n - 1)
+    starts = np.searchsorted(k, np.arange(n))
+    full = np.flatnonzero(np.bincount(k, minlength=n) > 0)
+    st = starts[full]
+    lo = np.minimum.reduceat(y, st)
+    hi = np.maximum.reduceat(y, st)
+    mean = np.add.reduceat(y, st) / np.diff(np.append(st, len(y)))
+    return 0.5 * (edges[full] + edges[full + 1]), lo, hi, mean
+
+
 def unit_label(quantity: str, unit: str) -> str:
     """'quantity [unit]' ('[?]' for an unknown unit, '[-]' for a dimensionless one)."""
     return f'{quantity} [{unit if unit else "?"}]'

@@ -144,6 +144,10 @@ class ContinuumArm(PlantModel):
         """What the drawing of the markers shows (admt-ros draw puts it under the title)."""
         return 'modules s_i blue, lumped masses orange, rigid rods (angles θ_i) grey'
 
+    def marker_key(self) -> list:
+        """(label, colour) of every colour the markers use (admt-ros draw's colour key)."""
+        return [('modules s_i', (0.2, 0.5, 0.9)), ('lumped masses', (0.9, 0.4, 0.1)), ('rigid rods θ_i', (0.3, 0.3, 0.3))]
+
     def markers(self, t, x):
         q = x[:2 * self.n]
         pts = self.positions(q)

@@ -123,9 +123,14 @@ PARAMS = (
     Param('rtol', 1e-8, 'relative tolerance of the adaptive integrator', '', min=1e-14, max=1e-2),
     Param('atol', 1e-10, 'absolute tolerance (rad, rad/s)', '', min=1e-16, max=1e-2),
     Param('max_substep', 1e-3, 'largest internal step', 's', min=0.0, exclusive_min=True),
-    Param('marker_exaggeration', 40.0, 'scale of the clearance drawing in the markers', '', min=1.0),
+    Param('marker_exaggeration', 10.0, 'scale of the clearance drawing in the markers (10: the 0.5 mm clearance '
+          'drawn as 5 mm beside the 80 mm ground link)', '', min=1.0),
 )
 
+
+# the clearance journal's colour by contact mode (free flight, impact, continuous contact): cyan
+# free flight, so that it does not read as the green rocker
+JOURNAL_COLOURS = ((0.1, 0.7, 0.85, 1.0), (0.9, 0.1, 0.1, 1.0), (0.9, 0.6, 0.1, 1.0))
 
 class FourBarPlant(PlantModel):
     """The four-bar linkage of the clearance/compliant paper (see module docstring)."""
@@ -358,7 +363,16 @@ class FourBarPlant(PlantModel):
         if not self.has_clearance:
             return 'ideal joints: crank red, coupler blue, rocker green, ground grey'
         return (f'clearance circle and journal offset magnified {self.params["marker_exaggeration"]:g}x '
-                '(marker_exaggeration); journal: green free flight, red impact, orange continuous contact')
+                '(marker_exaggeration); journal: cyan free flight, red impact, orange continuous contact')
+
+    def marker_key(self) -> list:
+        """(label, colour) of every colour the markers use (admt-ros draw's colour key)."""
+        key = [('ground', (0.4, 0.4, 0.4)), ('crank', (0.9, 0.3, 0.2)), ('coupler', (0.2, 0.5, 0.9)),
+               ('rocker (follower)', (0.2, 0.8, 0.3)), ('joints', (0.1, 0.1, 0.1))]
+        if self.has_clearance:
+            key = key[:-1] + [('joints, clearance circle', (0.1, 0.1, 0.1))] + [
+                (f'journal: {m}', c[:3]) for m, c in zip(('free flight', 'impact', 'continuous contact'), JOURNAL_COLOURS)]
+        return key
 
     def markers(self, t, x):
         l1, l2, l3, l4 = self.lengths
@@ -384,7 +398,7 @@ class FourBarPlant(PlantModel):
             circ = np.stack([C[0] + X * c * np.cos(ang), C[1] + X * c * np.sin(ang), np.zeros_like(ang)], 1)
             jc = C + X * (J - C)
             mode = self.mode(t, x)
-            col = [(0.2, 0.8, 0.2, 1.0), (0.9, 0.1, 0.1, 1.0), (0.9, 0.6, 0.1, 1.0)][mode]
+            col = JOURNAL_COLOURS[mode]
             out += [MarkerSpec('clearance', 5, 'line_strip', circ, (0.0005, 0, 0), (0.1, 0.1, 0.1, 1.0)),
                     MarkerSpec('clearance', 6, 'sphere', np.array([jc]), (0.003, 0.003, 0.003), col)]
         else:

@@ -328,6 +328,11 @@ class Prr3Robot(PlantModel):
         return ('sliders orange on the grey rails, links blue, platform green (translucent), '
                 'red arrow: platform normal (its tilt is the rehabilitation roll)')
 
+    def marker_key(self) -> list:
+        """(label, colour) of every colour the markers use (admt-ros draw's colour key)."""
+        return [('rails', (0.4, 0.4, 0.4)), ('sliders', (0.9, 0.4, 0.1)), ('links', (0.2, 0.5, 0.9)),
+                ('platform', (0.1, 0.7, 0.3)), ('platform normal', (0.8, 0.1, 0.1))]
+
     def markers(self, t, x):
         q = x[:12]
         a = self.params['a']

@@ -144,7 +144,7 @@ COMMON = (
     Param('lead_in', 50.0, 'irregularity faded in over the first metres (start in equilibrium)', 'm'),
     Param('profile_csv', '', 'measured profile CSV (s, vertical, alignment, crosslevel in m); empty: FRA', '', type='str'),
     Param('imu_gravity', False, 'add gravity as an accelerometer senses it (REP 145 specific force)', '', type='bool'),
-    Param('marker_exaggeration', 50.0, 'factor on the suspension deflections (y, z, roll, pitch, yaw) in the markers', '',
+    Param('marker_exaggeration', 10.0, 'factor on the suspension deflections (y, z, roll, pitch, yaw) in the markers', '',
           min=1.0),
     Param('wheelset_model', 'track_following', 'wheelsets follow the rails through the track lateral stiffness (track_following) '
           'or have yaw freedom and run on Kalker creep forces, conicity and flange contact (creep)', '',
@@ -580,6 +580,11 @@ class TrainPlant(PlantModel):
 
     def marker_note(self) -> str:
         return f'suspension deflections magnified {self.params["marker_exaggeration"]:g}x (marker_exaggeration)'
+
+    def marker_key(self) -> list:
+        """(label, colour) of every colour the markers use (admt-ros draw's colour key)."""
+        return [('car body', (0.2, 0.5, 0.9)), ('bogies and side frames' if self.frames else 'bogies', (0.8, 0.4, 0.1)),
+                ('wheelsets', (0.3, 0.3, 0.3))]
 
     def _body_poses(self, t, coords):
         """(body, position, quaternion, dof values) of every body at sim time t, deflections

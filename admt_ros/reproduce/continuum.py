@@ -102,7 +102,7 @@ def table(runs) -> str:
 
 def plots(results, outdir):
     from ..analysis.definitions import effort_unit, joint_unit
-    from ..analysis.plots import pyplot, save_png, unit_label
+    from ..analysis.plots import chattering, envelope, pyplot, save_png, unit_label
     plt = pyplot()
     titles = {'point_to_point': 'case 1, point to point', 'disturbance': 'case 2, disturbance 1.5-2.5 s',
               'circle': 'case 3, circle'}
@@ -130,13 +130,20 @@ def plots(results, outdir):
             for k, (res, _) in pair:
                 ax.plot(res.t, res.q[:, j], lw=1.2, label=long.get(k, k.upper()))
             u = joint_unit(names[j])
-            what = {'m': 'module length', 'rad': 'rod angle'}.get(u, '')
+            what = {'m': 'module coordinate', 'rad': 'rod angle'}.get(u, '')
             ax.set_ylabel(unit_label(f'{what} {names[j]}'.strip(), u))
             ax.grid(alpha=.3)
         axes[0, 0].legend(fontsize=8)
         for ax in axes[-1]:
             ax.set_xlabel('t [s]')
-        fig.suptitle(f'Continuum arm, {titles[case]}: module extensions s and rod angles θ against the references')
+        neg = [n for j, n in enumerate(names) if joint_unit(n) == 'm' and
+               min(np.nanmin(res0.q_ref[:, j]), *(np.nanmin(r.q[:, j]) for _, (r, _) in pair)) < 0]
+        sub = (f'\n{", ".join(neg)} < 0: s_i is the signed coordinate of Eq. 29 (a module pointing backwards); '
+               'the paper\'s own ' + ('circle IK (Eq. 31) and ' if case == 'circle' else '') +
+               'initial state (Eq. 32) ask for it (docs/continuum.md §6)') if neg else ''
+        import textwrap
+        fig.suptitle(f'Continuum arm, {titles[case]}: module coordinates s and rod angles θ against the '
+                     'references' + ('\n' + textwrap.fill(sub.strip(), 120) if sub else ''))
         save_png(fig, outdir / f'continuum_{case}_states.png', written)
         fig, ax = plt.subplots(figsize=(6, 6))
         ref = res0.ref_task['end_effector_reference']
@@ -163,26 +170,57 @@ def plots(results, outdir):
         units = {}
         for j, n in enumerate(res0.input_names):
             units.setdefault(effort_unit(n), []).append(j)
-        fig, axes = plt.subplots(len(pair), len(units), figsize=(6 * len(units), 3.2 * len(pair)), sharex=True,
-                                 squeeze=False)
-        for row, (k, (res, _)) in enumerate(pair):
-            for col, (unit, idx) in enumerate(units.items()):
+        # a chattering law (SMBSC) gets one input per panel, drawn as its min-max envelope and bin
+        # mean (a line plot is a solid band where later inputs hide earlier ones); a smooth one (FL)
+        # all of a unit in one panel. Every axis covers the whole signal, start-up peaks included.
+        rows = []            # (controller, res, [(unit, [index...])] per column)
+        for k, (res, _) in pair:
+            if any(chattering(res.u[:, j]) for j in range(res.u.shape[1])):
+                depth = max(len(idx) for idx in units.values())
+                rows += [(k, res, [(u, [idx[r]] if r < len(idx) else []) for u, idx in units.items()], True)
+                         for r in range(depth)]
+            else:
+                rows.append((k, res, list(units.items()), False))
+        fig, axes = plt.subplots(len(rows), len(units), figsize=(6 * len(units), 1.75 * len(rows) + 1.6), sharex=True,
+                                 squeeze=False, layout='constrained')
+        for row, (k, res, cols, env) in enumerate(rows):
+            for col, (unit, idx) in enumerate(cols):
                 ax = axes[row, col]
+                if not idx:
+                    ax.set_visible(False)
+                    continue
                 disturbance_window(ax, plant)
+                what = {'N': 'force', 'N m': 'torque'}.get(unit, 'input')
                 for j in idx:
-                    ax.plot(res.t, res.u[:, j], lw=.8, label=res0.input_names[j])
-                what = {'N': 'module forces', 'N m': 'rod torques'}.get(unit, 'inputs')
-                ax.set_ylabel(unit_label(f'{k.upper()}: {what}', unit))
+                    if env:
+                        tc, lo, hi, mean = envelope(res.t, res.u[:, j], 400)
+                        ax.fill_between(tc, lo, hi, color='C0', alpha=0.35, lw=0, label='min-max envelope')
+                        ax.plot(tc, mean, color='C0', lw=1.0, label='mean')
+                    else:
+                        ax.plot(res.t, res.u[:, j], lw=1.0, color=f'C{j % len(idx) if len(idx) else 0}',
+                                label=res0.input_names[j])
+                name = res0.input_names[idx[0]] if env else {'N': 'module forces', 'N m': 'rod torques'}.get(unit, 'inputs')
+                ax.set_ylabel(unit_label(f'{k.upper()}: {name}', unit), fontsize=8)
                 ax.grid(alpha=.3)
-                lo, hi = np.percentile(res.u[:, idx], [0.25, 99.75])
-                pad = 0.1 * max(max(hi, 0.0) - min(lo, 0.0), 1e-9)
-                ax.set_ylim(min(lo, 0.0) - pad, max(hi, 0.0) + pad)
-                ax.legend(fontsize=7, ncol=len(idx) + 1, loc='upper right')
+                lo_, hi_ = float(np.nanmin(res.u[:, idx])), float(np.nanmax(res.u[:, idx]))
+                pad = 0.06 * max(max(hi_, 0.0) - min(lo_, 0.0), 1e-9)
+                ax.set_ylim(min(lo_, 0.0) - pad, max(hi_, 0.0) + pad)
+                if not env:
+                    ax.legend(fontsize=7, ncol=len(idx), loc='lower left', bbox_to_anchor=(0.0, 1.0),
+                              borderaxespad=0.2, frameon=False)
         for ax in axes[-1]:
             ax.set_xlabel('t [s]')
-        fig.suptitle(f'Continuum arm, {titles[case]}: control inputs, SMBSC (sliding-mode back-stepping) and '
-                     'FL (feedback linearisation)\n(y axes: 0 and the 0.25-99.75th percentiles, plus 10 %: the first-step '
-                     'peaks are cut)')
+        hs, ls = [], []
+        for ax in axes.flat:            # one key for the envelopes and the disturbance window, off the data
+            for h, l in zip(*ax.get_legend_handles_labels()):
+                if l in ('min-max envelope', 'mean', 'disturbance on') and l not in ls:
+                    hs.append(h)
+                    ls.append(l)
+        if hs:
+            fig.legend(hs, [f'{x} (per {res0.t[-1] / 400 * 1e3:.0f} ms bin)' if x != 'disturbance on' else x
+                            for x in ls], loc='outside lower center', ncol=len(hs), fontsize=8)
+        fig.suptitle(f'Continuum arm, {titles[case]}: control inputs\nSMBSC (sliding-mode back-stepping; it chatters: '
+                     'one input per panel) and FL (feedback linearisation); each axis spans its whole signal')
         save_png(fig, outdir / f'continuum_{case}_inputs.png', written)
     return written
 

@@ -203,8 +203,16 @@ def plots(results, outdir):
         axes[3, 0].plot(res.t, rd, 'k--', lw=1, label='desired (d)')
         axes[3, 0].plot(res.t, ra, lw=1.2, label='actual (a)')
         axes[3, 0].set_ylabel('platform roll ψ [rad]')
-        axes[3, 1].plot(res.t, 1e3 * (ra - rd), lw=1, color='C3')
+        er = 1e3 * (ra - rd)
+        axes[3, 1].plot(res.t, er, lw=1, color='C3')
         axes[3, 1].set_ylabel('roll error ψ - ψ_d [mrad]')
+        late = res.t >= STARTUP_CUT_S
+        if np.any(late) and np.any(np.isfinite(er[late])):
+            peak, v = float(np.nanmax(np.abs(er))), float(np.nanmax(np.abs(er[late])))
+            if peak > 1.5 * v:           # a start-up transient would flatten the rest: scale to after it
+                axes[3, 1].set_ylim(-1.3 * v - 1e-12, 1.3 * v + 1e-12)
+                axes[3, 1].set_title(f'scaled to t > {STARTUP_CUT_S:g} s: the start-up peak of {peak:.3g} mrad '
+                                     'is cut', fontsize=8)
         axes[0, 0].legend(fontsize=8)
         for ax in axes[-1]:
             ax.set_xlabel('t [s]')

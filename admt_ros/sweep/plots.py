@@ -153,12 +153,23 @@ def plot_study(study, out_dir) -> tuple[list[str], list[str]]:
                 _lines(ax, sel, x, lines if kind == 'number' else None, m, kind, study, notes, logy)
             if title:
                 ax.set_title(title, fontsize=9)
+        shown = [a for a in axes.flat if a.get_visible()]
+        scale = ''
+        if not heat and len(shown) > 1:
+            if kind == 'number':     # one y scale: panels compare at a glance
+                lo = min(a.get_ylim()[0] for a in shown)
+                hi = max(a.get_ylim()[1] for a in shown)
+                for a in shown:
+                    a.set_ylim(lo, hi)
+                scale = '; one y scale for every panel' + (' (log)' if logy else '')
+            else:                    # bifurcation points: a collapsed set would vanish on a shared scale
+                scale = '; each panel on its own y scale'
         if heat:
             cb = fig.colorbar(im, ax=[a for a in axes.flat if a.get_visible()], shrink=0.9)
             cb.set_label(study.label(m) + (', log scale' if norm.__class__.__name__ == 'LogNorm' else ''), fontsize=8)
         what = f'{study.label(m)} vs {study.label(x)}' + (f' and {study.label(y)}' if heat else '') + \
             (f', one line per {quantity(study, lines)}' if lines and not heat and kind == 'number' else '') + \
-            ('; one colour scale for every panel' if heat and n > 1 else '')
+            ('; one colour scale for every panel' if heat and n > 1 else '') + scale
         fig.suptitle(textwrap.fill(f'Study {study.name}: {what}', int(width * 13)), fontsize=10)
         if heat:            # the shared colour bar: constrained layout (tight_layout cannot place it)
             fig.set_layout_engine('constrained')
