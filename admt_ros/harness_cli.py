@@ -7,6 +7,7 @@ out waiting for commands; 5 messages were lost (recording or collection incomple
 from __future__ import annotations
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -108,6 +109,13 @@ def human_summary(s, summary: dict, sig) -> list[str]:
     return out
 
 
+def _echo(line: str):
+    """A node's WARN/ERROR line as it comes; a node's one-line fatal ``<node>: error: ...`` is
+    not echoed: the run's own error quotes it (a NaN gain used to print the same line twice)."""
+    if not re.match(r'^[A-Za-z0-9_]+: error: ', line):
+        print(line, file=sys.stderr, flush=True)
+
+
 def run(args) -> int:
     from .core import scenario as scn
     from .harness import GraphConflict, run_scenario
@@ -137,7 +145,7 @@ def run(args) -> int:
     try:
         res = run_scenario(s, mode=args.mode, duration=args.duration, dt=args.dt, record_dir=args.record,
                            time_mode=args.time_mode, domain_id=dom, foxglove=fox,
-                           echo=lambda line: print(line, file=sys.stderr, flush=True))
+                           echo=_echo)
     except GraphConflict as exc:
         print(f'admt-ros run: error: {exc}', file=sys.stderr)
         return 2

@@ -29,7 +29,6 @@ def _study_module():
 
 def kind_of(path: str) -> str:
     """'scenario' or 'study', from the file's fields (a name: where it is found)."""
-    import yaml
     from .core.scenario import config_dir
     p = Path(path)
     if not p.is_file():
@@ -38,9 +37,11 @@ def kind_of(path: str) -> str:
                 if c.is_file():
                     return 'scenario' if sub == 'scenarios' else 'study'
         return 'scenario'            # the scenario loader names the closest scenarios
+    from .core.params import ParameterError
+    from .core.scenario import load_yaml_file
     try:
-        data = yaml.safe_load(p.read_text())
-    except Exception:  # noqa: BLE001 - the loader reports the YAML error itself
+        data = load_yaml_file(p, 'FILE')     # bounded: the loaders report what is wrong
+    except ParameterError:
         return 'scenario'
     if isinstance(data, dict) and 'plant' not in data and ({'grid', 'metrics', 'function'} & set(map(str, data))):
         return 'study'

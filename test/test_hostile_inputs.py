@@ -255,3 +255,71 @@ def test_missing_bag_and_file_kinds_are_one_line(tmp_path):
         BagReader(tmp_path / 'p.mcap')
     with pytest.raises(BagError, match='does not exist'):
         BagReader(tmp_path / 'nope')
+
+
+# --------------------------------------------------------------------------- scenario, params, study files (item 12)
+SCN = (ROOT / 'config' / 'scenarios' / 'continuum_circle_smbsc.yaml').read_text().replace(
+    'params_file: continuum.yaml', f'params_file: {ROOT}/config/continuum.yaml').replace(
+    'params_file: smbsc.yaml', f'params_file: {ROOT}/config/smbsc.yaml')
+
+
+def _bomb(levels=9):
+    return '\n'.join(['x0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1]'] + [
+        f'x{i}: &a{i} [' + ', '.join([f'*a{i - 1}'] * 9) + ']' for i in range(1, levels)]) + '\n'
+
+
+YAML_CASES = {
+    # name: (file text (bytes), what the one-line error says)
+    'anchor_bomb_in_plant_params': (_bomb() + SCN.replace('  params:\n', '  params:\n    bomb: *a8\n'), 'alias'),
+    'extra_3000_deep_flow': (SCN + 'extra: ' + '[' * 3000 + ']' * 3000 + '\n', 'nest'),
+    'extra_3000_deep_block': (SCN + 'extra:\n' + ''.join('  ' * (i + 1) + f'k{i}:\n' for i in range(3000)), 'nests deeper'),
+    'array_of_2M': (SCN + 'extra:\n  a: [' + ','.join(['1'] * 2_000_000) + ']\n', 'more than 100000 values'),
+    'real_time_factor_1e-300': (SCN.replace('time: {mode: lockstep', 'time: {real_time_factor: 1.0e-300, mode: realtime'),
+                                'real_time_factor'),
+    'non_utf8': (SCN.encode() + b'extra: {a: "\xff"}\n', 'not UTF-8'),
+}
+
+
+@pytest.mark.parametrize('name', list(YAML_CASES))
+def test_hostile_scenario_files_are_one_line_errors(name, tmp_path):
+    """An anchor bomb in plant.params hung the run (817 MB at 90 s in params.flatten);
+    extra: 3000-20000 deep gave RecursionError; a 2 M-element array took over 90 s;
+    real_time_factor 1e-300 was accepted (harness timeout 1e298 s)."""
+    from admt_ros.core import scenario as scn
+    from admt_ros.core.params import ParameterError
+    text, why = YAML_CASES[name]
+    f = tmp_path / 's.yaml'
+    f.write_bytes(text if isinstance(text, bytes) else text.encode())
+    with deadline(20), pytest.raises(ParameterError) as e:
+        scn.load(f)
+    assert why in str(e.value) and '\n' not in str(e.value)
+
+
+def test_params_file_anchor_bomb_and_ros_floats(tmp_path):
+    """A ros__parameters anchor bomb hung flatten; ``gravity: 1e1`` (a double for rcl's
+    parser) was read as a string and refused."""
+    from admt_ros.core import scenario as scn
+    from admt_ros.core.params import ParameterError, load_params_yaml
+    f = tmp_path / 'p.yaml'
+    f.write_text(_bomb() + '/**:\n  ros__parameters:\n    gains: *a8\n')
+    with deadline(20), pytest.raises(ParameterError, match='alias'):
+        load_params_yaml(f)
+    f.write_text('/**:\n  ros__parameters:\n    gravity: 1e1\n    k: !!python/tuple [1, 2]\n    name: 1e1x\n')
+    assert load_params_yaml(f) == {'gravity': 10.0, 'k': [1, 2], 'name': '1e1x'}
+    g = tmp_path / 'g.yaml'
+    g.write_text(SCN.replace('    initial_position', '    gravity: 1e1\n    initial_position'))
+    assert scn.load(g).plant.params['gravity'] == 10.0
+
+
+@pytest.mark.parametrize('text', [b'grid: {a: "\xff"}\n', ('grid: ' + '[' * 20000 + ']' * 20000).encode(),
+                                  ('grid:\n' + ''.join(' ' * (i + 1) + f'k{i}:\n' for i in range(300))).encode(),
+                                  (_bomb() + 'grid: {a: *a8}\n').encode()])
+def test_hostile_study_files_are_one_line_errors(text, tmp_path):
+    """Study files that tracebacked: non-UTF-8, 20000-deep nesting (and an anchor bomb)."""
+    from admt_ros.sweep.base import StudyError
+    from admt_ros.sweep.study import load
+    f = tmp_path / 'st.yaml'
+    f.write_bytes(text)
+    with deadline(20), pytest.raises(StudyError) as e:
+        load(f)
+    assert '\n' not in str(e.value)

@@ -13,7 +13,7 @@ PLANT_NODE_PARAMS = (
           '', 'str', choices=('lockstep', 'realtime')),
     Param('dt', 0.0, 'control period (0: the model default)', 's', 'float', min=0.0),
     Param('duration', 0.0, 'simulated time to run (0: forever)', 's', 'float', min=0.0),
-    Param('real_time_factor', 1.0, 'realtime mode: simulated seconds per wall second', '', 'float', min=0.0, exclusive_min=True),
+    Param('real_time_factor', 1.0, 'realtime mode: simulated seconds per wall second', '', 'float', min=1e-3, max=1e3),
     Param('wait_for_command', True, 'wait for a controller: lockstep steps on its command for each state, realtime '
           'holds its latest (false: free-run, zero input)', '', 'bool'),
     Param('wait_for_subscribers', 0, 'joint_states subscribers to wait for before t = 0', '', 'int', min=0),

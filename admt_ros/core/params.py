@@ -183,6 +183,20 @@ def unknown_parameter(name: str, known: Sequence[str], where: str = '') -> Param
     return ParameterError(name, f'unknown parameter{" for " + where if where else ""}; {hint}')
 
 
+CONFIG_MAX_BYTES = 16 << 20            # a scenario / params / study file read at most
+
+
+def read_config_bytes(path: Path) -> bytes:
+    """A config file's bytes: a regular file (a FIFO would block), at most 16 MiB."""
+    import stat
+    st = path.stat()
+    if not stat.S_ISREG(st.st_mode):
+        raise IsADirectoryError(f'{path} is not a regular file')
+    if st.st_size > CONFIG_MAX_BYTES:
+        raise OSError(f'{path}: {st.st_size} bytes, more than a config file of {CONFIG_MAX_BYTES >> 20} MiB')
+    return path.read_bytes()
+
+
 def flatten(d: Mapping, prefix: str = '') -> dict:
     out = {}
     for k, v in d.items():
@@ -194,15 +208,12 @@ def flatten(d: Mapping, prefix: str = '') -> dict:
     return out
 
 
-def _yaml_load(text: str):
-    """yaml.safe_load, plus the ``!!python/tuple`` tag (read as a list): launch_ros writes the
-    list values of a node's ``parameters`` dict so, and rcl reads such a file."""
-    import yaml
-
-    class Loader(yaml.SafeLoader):
-        pass
-    Loader.add_constructor('tag:yaml.org,2002:python/tuple', lambda ld, node: ld.construct_sequence(node))
-    return yaml.load(text, Loader=Loader)  # noqa: S506 - a SafeLoader with one more sequence tag
+def _yaml_load(text, what: str = 'params file'):
+    """Bounded YAML (core/yamlsafe.py: depth, values, alias expansion) read as rcl reads a
+    params file: ``!!python/tuple`` as a list (launch_ros writes the list values of a node's
+    ``parameters`` dict so) and ``1e1`` as a double (strtod), which YAML 1.1 leaves a string."""
+    from .yamlsafe import CONFIG_DEPTH, CONFIG_NODES, load
+    return load(text, what, max_depth=CONFIG_DEPTH, max_nodes=CONFIG_NODES, tuples=True)
 
 
 def load_params_yaml(path: str | Path, node_name: str | None = None) -> dict:
@@ -211,19 +222,17 @@ def load_params_yaml(path: str | Path, node_name: str | None = None) -> dict:
     Entries under ``/**`` apply to every node; a node's own entry overrides them.
     With ``node_name=None`` every section is merged (in file order).
     """
-    import yaml
+    from .yamlsafe import YamlLimitError
 
     path = Path(path)
     try:
-        data = _yaml_load(path.read_text()) or {}
+        data = _yaml_load(read_config_bytes(path), str(path)) or {}
     except FileNotFoundError:
         raise ParameterError('params_file', f'file not found: {path}') from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError, OSError) as exc:
         raise ParameterError('params_file', f'{path}: cannot be read as a YAML text file ({type(exc).__name__})') from None
-    except yaml.YAMLError as exc:
-        line = getattr(getattr(exc, 'problem_mark', None), 'line', None)
-        raise ParameterError('params_file', f'{path}: not valid YAML'
-                             + (f' (line {line + 1})' if line is not None else '')) from None
+    except YamlLimitError as exc:
+        raise ParameterError('params_file', str(exc)) from None
     if not isinstance(data, Mapping):
         raise ParameterError('params_file', f'{path}: expected a mapping of node names')
     out: dict = {}

@@ -33,7 +33,6 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
 
 from . import registry
 from .node_params import CONTROLLER_NODE_PARAMS, PLANT_NODE_PARAMS
@@ -80,7 +79,7 @@ TIME_FIELDS = (
           'each command; realtime: steps on the wall clock (docs/conventions.md)'),
     Field('dt', 'number > 0 [s]', "the plant's default", 'control period; must not exceed `duration`'),
     Field('duration', 'number > 0 [s]', '1.0', 'simulated time of a run (`--duration` overrides it)'),
-    Field('real_time_factor', 'number > 0', '1.0', 'realtime mode: simulated seconds per wall second'),
+    Field('real_time_factor', 'number in [0.001, 1000]', '1.0', 'realtime mode: simulated seconds per wall second'),
 )
 RECORD_FIELDS = (
     Field('topics', 'list of ROS topic names', '[] (every topic)', 'topics the recorder writes to the bag'),
@@ -248,6 +247,9 @@ def _mapping(v, where: str, what: str = 'a mapping') -> dict:
     return dict(v)
 
 
+RTF_MIN, RTF_MAX = 1e-3, 1e3
+
+
 def _text(v, where: str, default: str = '') -> str:
     if v is None:
         return default
@@ -325,6 +327,9 @@ def parse(data: dict, source: str = '', check_kinds: bool = True) -> Scenario:
         if dt > duration:
             raise ParameterError('time.dt', f'must not exceed time.duration = {duration:g} s (got {dt:g} s)')
     rtf = _positive(tm.get('real_time_factor', 1.0), 'time.real_time_factor')
+    if not RTF_MIN <= rtf <= RTF_MAX:                # 1e-300 made the harness wait 1e298 s
+        raise ParameterError('time.real_time_factor', f'must be in [{RTF_MIN:g}, {RTF_MAX:g}] '
+                             f'(simulated seconds per wall second; got {rtf:g})')
     rec = _mapping(data.get('record'), 'record', 'a mapping with topics: [list of topic names]')
     bad = set(map(str, rec)) - set(_names(RECORD_FIELDS))
     if bad:
@@ -351,15 +356,23 @@ def parse(data: dict, source: str = '', check_kinds: bool = True) -> Scenario:
 
 def load(path_or_name: str | Path, check_kinds: bool = True) -> Scenario:
     path = resolve_config(path_or_name, 'scenarios')
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        line = getattr(getattr(exc, 'problem_mark', None), 'line', None)
-        at = f' at line {line + 1}' if line is not None else ''
-        raise ParameterError('scenario', f'{path}: not valid YAML{at} ({exc.__class__.__name__})') from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise ParameterError('scenario', f'{path}: cannot be read as a YAML text file ({type(exc).__name__})') from None
+    data = load_yaml_file(path, 'scenario')
     return parse(data, str(path), check_kinds)
+
+
+def load_yaml_file(path: Path, what: str):
+    """A scenario or study file: bounded YAML (core/yamlsafe.py: 32 levels, 100 000 values,
+    aliases expanded at most to that, 16 MiB), numbers as ROS reads them (``1e1`` a float);
+    ParameterError naming ``what`` (one line) otherwise."""
+    from .params import read_config_bytes
+    from .yamlsafe import CONFIG_DEPTH, CONFIG_NODES, YamlLimitError, load as yload
+    try:
+        return yload(read_config_bytes(Path(path)), str(path), max_depth=CONFIG_DEPTH,
+                     max_nodes=CONFIG_NODES, ros_floats=True)
+    except YamlLimitError as exc:
+        raise ParameterError(what, str(exc)) from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError, OSError) as exc:
+        raise ParameterError(what, f'{path}: cannot be read as a YAML text file ({exc.strerror or exc})') from None
 
 
 def list_scenarios() -> list[str]:

@@ -31,8 +31,19 @@ _RosLoader.add_implicit_resolver(
     'tag:yaml.org,2002:float',
     re.compile(r'^[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)[eE][-+]?[0-9]+$'), list('-+0123456789.'))
 
+
+
+class _RosTupleLoader(_RosLoader):
+    """Also ``!!python/tuple`` (read as a list): launch_ros writes list parameters so."""
+
+
+_RosTupleLoader.add_constructor('tag:yaml.org,2002:python/tuple',
+                                lambda ld, node: ld.construct_sequence(node))
+
 MAX_DEPTH = 100
 MAX_NODES = 1_000_000
+CONFIG_DEPTH = 32                     # scenario, params and study files: nesting levels
+CONFIG_NODES = 100_000                # and values (a 2 M-element array took 90 s to refuse)
 
 
 class YamlLimitError(ValueError):
@@ -45,10 +56,11 @@ def _events(text):
 
 
 def load(text, what: str = 'YAML', max_depth: int = MAX_DEPTH, max_nodes: int = MAX_NODES,
-         ros_floats: bool = False):
+         ros_floats: bool = False, tuples: bool = False):
     """``yaml.safe_load(text)`` within the bounds; YamlLimitError (one line naming ``what``)
     when it passes one or is not YAML. ``text``: str or bytes (bytes must be UTF-8).
-    ``ros_floats``: read ``1e1`` as ROS's parameter parser does (a float)."""
+    ``ros_floats``: read ``1e1`` as ROS's parameter parser does (a float); ``tuples``: that,
+    and ``!!python/tuple`` as a list (ROS params files written by launch_ros)."""
     if isinstance(text, (bytes, bytearray)):
         try:
             text = bytes(text).decode('utf-8')
@@ -73,7 +85,8 @@ def load(text, what: str = 'YAML', max_depth: int = MAX_DEPTH, max_nodes: int = 
                 aliases += 1
             if nodes > max_nodes:
                 raise YamlLimitError(f'{what}: more than {max_nodes} values (the limit of a file we read)')
-        data = yaml.load(text, Loader=_RosLoader if ros_floats else _Loader)   # noqa: S506 - safe loaders
+        loader = _RosTupleLoader if tuples else _RosLoader if ros_floats else _Loader
+        data = yaml.load(text, Loader=loader)   # noqa: S506 - safe loaders (C or Python)
     except YamlLimitError:
         raise
     except yaml.YAMLError as exc:

@@ -360,9 +360,9 @@ def load(path: str | Path) -> Study:
         hint = f'closest: {", ".join(close)}; ' if close else ''
         raise StudyError('STUDY', f'no study file {str(path)!r} ({hint}shipped studies: {", ".join(names)}; '
                          'or give a path to a study YAML)') from None
+    from ..core.scenario import load_yaml_file
     try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, 'problem_mark', None)
-        raise StudyError('study', f'{p}: not valid YAML' + (f' (line {mark.line + 1})' if mark else '')) from None
+        data = load_yaml_file(p, 'study')   # bounded (depth, values, aliases), UTF-8, a regular file
+    except ParameterError as exc:
+        raise StudyError('study', str(exc).split(': ', 1)[1] if ': ' in str(exc) else str(exc)) from None
     return parse(data, str(p))
