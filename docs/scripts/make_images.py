@@ -4,8 +4,9 @@
 
 Each image is a figure the package's own commands write (the command is listed in IMAGES and
 in docs/figures.md), run here into a scratch directory and shrunk to a width of WIDTH pixels
-with an adaptive 128-colour palette (tens of KB each). Takes a few minutes: it runs the
-continuum, 3PRR, four-bar (--quick) and train (--quick) reproductions.
+with an adaptive 128-colour palette (tens of KB each). Takes about ten minutes on 2 cores: it
+runs the full continuum, 3PRR, four-bar and train reproductions (the figures beside the README's
+tables come from the same runs as the tables, not from --quick ones).
 """
 from __future__ import annotations
 
@@ -29,12 +30,12 @@ IMAGES = {
                           'prr3/prr3_fig5_fuzzy_load.png'),
     'fuzzy_sets.png': (['reproduce', 'prr3', '--plots', '{d}/prr3', '--no-progress'],
                        'prr3/prr3_fig4_fuzzy_sets.png'),
-    'fourbar_poincare.png': (['reproduce', 'fourbar', '--quick', '--plots', '{d}/fourbar', '--no-progress'],
+    'fourbar_poincare.png': (['reproduce', 'fourbar', '--plots', '{d}/fourbar', '--no-progress'],
                              'fourbar/fig20_poincare_sections.png'),
     'fourbar_drawing.png': (['draw', 'fourbar_clearance', '--times', '0', '0.2', '0.4', '--png', '{d}/fourbar_drawing.png'],
                             'fourbar_drawing.png'),
     'synth_fourbar.png': (['synth', 'fourbar', '--plots', '{d}/synth'], 'synth/synth_4pp.png'),
-    'train_fig7.png': (['reproduce', 'train', '--quick', '--plots', '{d}/train', '--no-progress'],
+    'train_fig7.png': (['reproduce', 'train', '--plots', '{d}/train', '--no-progress'],
                        'train/train_fig7_comparison.png'),
     'train_drawing.png': (['draw', 'train_passenger', '--times', '2', '--png', '{d}/train_drawing.png'],
                           'train_drawing.png'),
