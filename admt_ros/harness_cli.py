@@ -123,6 +123,16 @@ def run(args) -> int:
     # kinds by name only: the nodes start before this process imports a model (the
     # reference kind and every parameter are checked by graph.build right after)
     s = scn.load(args.scenario, check_kinds=args.mode == 'inprocess')
+    if s.controller is not None:        # a law without gains for this plant: refuse before any node starts
+        from .core import registry
+        ccls = registry.controller_class(s.controller.kind)
+        given = set(s.controller.resolved_params(s.controller_node)) | set(ccls.GAINS_FOR.get(s.plant.kind, {}))
+        missing = [g for g in getattr(ccls, 'PLANT_GAINS', ()) if g not in given]
+        if missing:
+            from .core.params import ParameterError
+            raise ParameterError(missing[0], f'the {s.controller.kind} law has no default gains for plant '
+                                 f'{s.plant.kind!r}: give {", ".join(ccls.PLANT_GAINS)} in the scenario\'s '
+                                 'controller.params (one value, or one per input)')
     duration = args.duration if args.duration is not None else s.duration
     dt = args.dt if args.dt is not None else s.dt
     if dt is not None and dt > duration:

@@ -57,3 +57,11 @@ def test_validate_checks_scenarios_and_studies(tmp_path, capsys):
     assert main(['validate', str(bad), str(nogain)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2 and 'bad.yaml' in err[0] and 'nogain.yaml' in err[1] and 'e_gain' in err[1], err
+
+
+def test_run_refuses_a_law_without_gains_before_any_node_starts(tmp_path, capsys):
+    f = tmp_path / 'nogain.yaml'
+    f.write_text(yaml.safe_dump({'plant': 'continuum', 'controller': 'fuzzy', 'reference': P2P}))
+    assert main(['run', str(f)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "parameter 'e_gain'" in err[0] and "plant 'continuum'" in err[0], err
