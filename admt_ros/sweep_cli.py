@@ -26,6 +26,9 @@ def add_arguments(p):
     p.add_argument('--dry-run', action='store_true',
                    help='print the cell count and an estimate from one cell measured here; run nothing else')
     p.add_argument('--plots', action='store_true', help='draw every metric against the swept parameters (DIR/plots/)')
+    p.add_argument('--allow-code', action='store_true',
+                   help="run a study whose function: is not a registered sweep target (it runs that code; "
+                        'only for study files you trust)')
     p.add_argument('--retry-failed', action='store_true', help='run failed cells again (default: they count as finished)')
     p.add_argument('--no-progress', action='store_true', help='no progress bar / status lines')
     p.add_argument('--status-every', type=int_range(1), metavar='N', help='without a terminal: a status line every N cells')
@@ -43,7 +46,7 @@ def run(args) -> int:
         raise st.StudyError('--workers', 'give --workers (local processes) or --scheduler (a Dask cluster), not both')
     import time
     t0 = time.perf_counter()
-    study = st.load(args.study)
+    study = st.load(args.study, allow_code=args.allow_code)
     load_s = time.perf_counter() - t0
     if load_s > 2.0:      # checking the cells builds the models: a cold kernel cache compiles here
         print(f'checked the study in {load_s:.1f} s (building its models; on a cold cache this includes '

@@ -323,3 +323,176 @@ def test_hostile_study_files_are_one_line_errors(text, tmp_path):
     with deadline(20), pytest.raises(StudyError) as e:
         load(f)
     assert '\n' not in str(e.value)
+
+
+# --------------------------------------------------------------------------- sweep study files (item 13)
+def _study(**kw):
+    d = {'function': 'admt_ros.reproduce.train:sperling_cell', 'grid': {'product': {'speed': [10.0, 20.0, 30.0]}},
+         'metrics': ['a']}
+    d.update(kw)
+    return d
+
+
+@pytest.mark.parametrize('fn', ['os:system', 'subprocess:run', 'admt_ros.sweep.base:os.system',
+                                'admt_ros.sweep.base:load_callable'])
+def test_study_function_must_be_a_registered_target(fn):
+    """``function: os:system`` with ``cells: [{command: ...}]`` ran a shell command: a study
+    file was arbitrary code and nothing said so. Now refused before any import, unless
+    --allow-code."""
+    from admt_ros.sweep.base import StudyError
+    from admt_ros.sweep.study import check_function, parse
+    with pytest.raises(StudyError, match='allow-code'):
+        parse(_study(function=fn, grid={'cells': [{'command': 'touch /tmp/admt21_pwned'}]}), 'x')
+    check_function(fn, allow_code=True)                  # the escape hatch
+    parse(_study(metrics=['samples']), 'x')              # the shipped target passes
+    assert not os.path.exists('/tmp/admt21_pwned')
+
+
+@pytest.mark.parametrize('grid,why', [
+    ({'product': {'speed': {'linspace': [0, 1, 1e9]}}}, 'linspace num'),
+    ({'product': {'speed': {'arange': [0, 1e12, 1]}}}, 'arange'),
+    ({'product': {'speed': {'linspace': [0, 1, 10000]}, 'track_class': {'linspace': [1, 6, 10000]}}}, '10000 x 10000'),
+    ({'product': {'speed': {'linspace': [0, 1, 1e300]}}}, 'linspace num'),
+    ({'product': {'speed': {'arange': [0, float('inf'), 1]}}}, 'finite'),
+])
+def test_study_grids_are_capped(grid, why):
+    """linspace num 1e9 / arange [0, 1e12, 1] tracebacked (MemoryError); a 10^4 x 10^4 grid
+    reached 3.9 GB in 60 s. Refused in one line before anything is allocated."""
+    from admt_ros.sweep.base import StudyError
+    from admt_ros.sweep.study import parse
+    with deadline(10), pytest.raises(StudyError, match=why) as e:
+        parse(_study(grid=grid), 'x', resolve=False)
+    assert '\n' not in str(e.value)
+
+
+def _store(d):
+    from admt_ros.sweep.results import ResultStore
+    from admt_ros.sweep.study import parse
+    st = parse(_study(), 'x', resolve=False)
+    logs = []
+    return st, ResultStore(d, st, logs.append), logs
+
+
+def _fill(d, n=3):
+    st, s, _ = _store(d)
+    s.open()
+    for c in st.cells()[:n]:
+        s.append(c, {'metrics': {'a': float(c.index)}, 'status': 'ok'})
+    s.write_meta(st.cells())
+    s.close()
+    return st
+
+
+@pytest.mark.parametrize('damage', ['non_utf8', 'field_128k', 'zero_bytes', 'no_header', 'garbage_row'])
+def test_results_csv_resumes_from_damage_with_one_line_each(damage, tmp_path):
+    """results.csv with a non-UTF-8 byte or a 128 KiB field tracebacked on resume; a 0-byte
+    file got rows appended without a header and the next resume refused the folder."""
+    d = tmp_path / 'out'
+    st = _fill(d)
+    f = d / 'results.csv'
+    lines = f.read_bytes().splitlines(keepends=True)
+    if damage == 'non_utf8':
+        lines[2] = lines[2].replace(b'ok', b'o\xff')
+    elif damage == 'field_128k':
+        lines[2] = lines[2].rstrip(b'\n') + b'x' * (128 << 10) + b'\n'
+    elif damage == 'zero_bytes':
+        lines = []
+    elif damage == 'no_header':
+        lines = lines[1:]
+    else:
+        lines.insert(2, b'\x00garbage,"unclosed\n')
+    f.write_bytes(b''.join(lines))
+    st2, s, logs = _store(d)
+    with deadline(10):
+        s.open()
+    todo = [c for c in st2.cells() if not s.finished(c.id)]
+    for c in todo:
+        s.append(c, {'metrics': {'a': 1.0}, 'status': 'ok'})
+    s.close()
+    st3, s3, logs3 = _store(d)
+    s3.open(write=False)                                    # the next resume reads it clean
+    assert all(s3.finished(c.id) for c in st3.cells()) and not logs3, logs3
+    if damage not in ('zero_bytes', 'field_128k'):      # a long field is valid CSV: read, nothing to say
+        assert logs and all('\n' not in m for m in logs), logs
+    assert len(todo) == {'non_utf8': 1, 'field_128k': 0, 'zero_bytes': 3, 'no_header': 0, 'garbage_row': 0}[damage]
+
+
+def test_results_folder_of_the_wrong_kind_and_disk_full(tmp_path, monkeypatch):
+    """results.csv as a directory tracebacked; disk full on --out tracebacked and left
+    study.json.tmp. Now one line each, nothing left behind, the file cut to whole rows."""
+    from admt_ros.sweep.base import StudyError
+    d = tmp_path / 'out'
+    _fill(d)
+    (d / 'results.csv').unlink()
+    (d / 'results.csv').mkdir()
+    st, s, _ = _store(d)
+    with pytest.raises(StudyError, match='not a regular file'):
+        s.open()
+    os.rmdir(d / 'results.csv')
+    (d / 'study.json').unlink()
+    st, s, _ = _store(d)
+    s.open()
+    real = os.fsync
+
+    def full(fd):
+        raise OSError(28, 'No space left on device')
+    monkeypatch.setattr(os, 'fsync', full)
+    with pytest.raises(StudyError, match='No space left on device') as e:
+        s.write_meta(st.cells())
+    assert '\n' not in str(e.value) and not list(d.glob('*.tmp'))
+    before = (d / 'results.csv').read_bytes()
+    with pytest.raises(StudyError, match='No space left'):
+        s.append(st.cells()[0], {'metrics': {'a': 1.0}, 'status': 'ok'})
+    monkeypatch.setattr(os, 'fsync', real)
+    s.close()
+    assert (d / 'results.csv').read_bytes() == before
+
+
+def _gone(pid: int) -> bool:
+    try:
+        with open(f'/proc/{pid}/stat') as fh:
+            return fh.read().rsplit(')', 1)[1].split()[0] == 'Z'   # a zombie has exited
+    except FileNotFoundError:
+        return True
+
+
+def test_sigkilled_sweep_leaves_no_orphans(tmp_path):
+    """After SIGKILL of a sweep, the resource tracker, the forkserver and both pool workers
+    (330 MB) stayed: each worker blocks on a queue whose write end it holds. Now each worker
+    watches the sweep's pid (pidfd) and exits with it; the forkserver and the tracker then end
+    through their own pipes."""
+    script = tmp_path / 'sweep_kill.py'
+    script.write_text(textwrap.dedent('''
+        import json, os, time
+        from admt_ros.sweep.engine import LocalEngine
+        if __name__ == '__main__':
+            e = LocalEngine(2)
+            e.start()
+            kids = open(f'/proc/{os.getpid()}/task/{os.getpid()}/children').read().split()
+            print(json.dumps({'workers': [int(w['worker'].rsplit(':', 1)[1]) for w in e.worker_info],
+                              'children': [int(k) for k in kids]}), flush=True)
+            for _ in e.run(time.sleep, [60] * 4):
+                pass
+    '''))
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, cwd=ROOT,
+                         env={**os.environ, 'PYTHONPATH': str(ROOT)})
+    try:
+        info = json.loads(p.stdout.readline())
+        pids = info['workers'] + info['children']
+        assert len(info['workers']) == 2 and len(pids) >= 4, info
+        import time
+        time.sleep(0.5)                                   # the cells are running
+        p.kill()
+        p.wait(10)
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not all(_gone(q) for q in pids):
+            time.sleep(0.1)
+        left = [q for q in pids if not _gone(q)]
+    finally:
+        p.kill()
+    for q in left:                                        # do not leave them to the next test
+        try:
+            os.kill(q, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert not left, f'orphans after SIGKILL: {left}'

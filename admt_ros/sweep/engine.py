@@ -44,11 +44,48 @@ class EngineError(RuntimeError):
         self.lost = list(lost)
 
 
-def worker_init(warm_up=None, env: dict | None = None) -> dict:
+def _exit_with(pid: int):
+    """A daemon thread that ends this worker when process ``pid`` (the sweep) ends, however it
+    ends (SIGKILL included). A pool worker blocks on its task queue, whose write end it holds
+    itself, and holds the forkserver's alive pipe: after a SIGKILL of the sweep, both workers,
+    the forkserver and the resource tracker stayed (330 MB). With the workers gone, the
+    forkserver sees its pipe close and the tracker its last client: the pool's own shutdown."""
+    import select
+    import threading
+    try:
+        fd = os.pidfd_open(pid)
+    except (OSError, AttributeError):      # no pidfd (old kernel): poll the parent pid instead
+        fd = None
+    if fd is None and not _alive(pid):
+        os._exit(0)
+
+    def watch():
+        if fd is not None:
+            select.select([fd], [], [])
+        else:
+            while _alive(pid):
+                time.sleep(1.0)
+        os._exit(0)
+    threading.Thread(target=watch, name='admt-sweep-watchdog', daemon=True).start()
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def worker_init(warm_up=None, env: dict | None = None, parent: int | None = None) -> dict:
     """Run once in every worker before its first cell: thread settings, then the warm-up
     (``'module:function'``, or ``('module:function', argument)``; e.g. a tiny run that loads
     the numba kernels). Returns what the worker runs with (checked by the Dask engine
-    against the client)."""
+    against the client). ``parent``: the sweep's pid; the worker ends when it does."""
+    if parent is not None:
+        _exit_with(parent)
     for k, v in (THREAD_ENV if env is None else env).items():
         os.environ.setdefault(k, v)
     t0 = time.perf_counter()
@@ -105,7 +142,7 @@ class LocalEngine:
             from concurrent.futures import ProcessPoolExecutor
             # forkserver: safe when the caller has threads (rclpy executors in a test session)
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context('forkserver'),
-                                             initializer=worker_init, initargs=(self.warm_up,))
+                                             initializer=worker_init, initargs=(self.warm_up, None, os.getpid()))
             # one task per worker submitted at once starts every process (and its warm-up)
             futs = [self._pool.submit(_warm_probe, 0.2) for _ in range(self.workers)]
             self.worker_info = [f.result() for f in futs]

@@ -41,6 +41,7 @@ import hashlib
 import itertools
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -93,6 +94,24 @@ def cell_seed(values: dict, base: int = 0) -> int:
 
 
 # --------------------------------------------------------------------------- values
+CAP_ENV = 'ADMT_SWEEP_MAX_CELLS'
+MAX_CELLS = 100_000                   # a 10^4 x 10^4 grid reached 3.9 GB in 60 s
+
+
+def max_cells() -> int:
+    """Most cells one study may have (``ADMT_SWEEP_MAX_CELLS``, default 100 000)."""
+    try:
+        return max(int(os.environ.get(CAP_ENV, MAX_CELLS)), 1)
+    except ValueError:
+        return MAX_CELLS
+
+
+def _check_count(n: int, where: str, how: str):
+    cap = max_cells()
+    if n > cap:
+        raise StudyError(where, f'{how} = {n} cells, more than the {cap} a study may have ({CAP_ENV} raises it)')
+
+
 def _values(name: str, v, where: str) -> list:
     """A grid axis: a list, or {linspace|geomspace: [start, stop, num]} / {arange: [start, stop, step]}."""
     if isinstance(v, list):
@@ -107,13 +126,22 @@ def _values(name: str, v, where: str) -> list:
                 raise StudyError(where, f'{name}: {op} needs [start, stop, {"step" if op == "arange" else "num"}] numbers (got {args!r})')
             import numpy as np
             a, b, c = args
+            if not all(np.isfinite(float(x)) for x in args):
+                raise StudyError(where, f'{name}: {op} needs finite numbers (got {args!r})')
+            cap = max_cells()
             if op == 'arange':
                 if not c > 0 or b < a:
                     raise StudyError(where, f'{name}: arange needs step > 0 and stop >= start (got {args!r})')
+                if (b - a) / c + 1 > cap:
+                    raise StudyError(where, f'{name}: arange {args!r} gives {(b - a) / c + 1:.3g} values, more '
+                                     f'than the {cap} cells a study may have ({CAP_ENV} raises it)')
                 vals = np.arange(a, b + 0.5 * c, c)
             else:
                 if not (float(c).is_integer() and c >= 1):
                     raise StudyError(where, f'{name}: {op} num must be an integer >= 1 (got {c!r})')
+                if c > cap:
+                    raise StudyError(where, f'{name}: {op} num {c:g} is more than the {cap} cells a study may '
+                                     f'have ({CAP_ENV} raises it)')
                 if op == 'geomspace' and not (a > 0 and b > 0):
                     raise StudyError(where, f'{name}: geomspace needs start, stop > 0 (got {args!r})')
                 vals = getattr(np, op)(a, b, int(c))
@@ -134,6 +162,7 @@ def _block_cells(b, where: str) -> list[dict]:
         if not isinstance(p, dict) or not p:
             raise StudyError(f'{where}.product', f'must be a mapping parameter -> values (got {_kind(p)})')
         axes = [[(k, x) for x in _values(k, v, f'{where}.product')] for k, v in p.items()]
+        _check_count(math.prod(len(a) for a in axes), f'{where}.product', ' x '.join(str(len(a)) for a in axes))
         parts.append([dict(c) for c in itertools.product(*axes)])
     if 'zip' in b:
         z = b['zip']
@@ -152,6 +181,7 @@ def _block_cells(b, where: str) -> list[dict]:
             if not isinstance(x, dict) or not x:
                 raise StudyError(f'{where}.cells[{i}]', f'must be a mapping parameter -> value (got {_kind(x)})')
         parts.append([dict(x) for x in c])
+    _check_count(math.prod(len(x) for x in parts), where, ' x '.join(str(len(x)) for x in parts))
     out = []
     for combo in itertools.product(*parts):
         cell = {}
@@ -270,7 +300,36 @@ def _sub_mapping(data: dict, key: str, fields) -> dict:
     return v
 
 
-def parse(data, source: str = '', *, resolve: bool = True) -> Study:
+def check_function(path: str, allow_code: bool = False):
+    """A study's ``function:`` is a registered sweep target unless ``allow_code``: a function of
+    the admt_ros package that declares ``PARAMS`` (what the shipped studies name), named
+    ``admt_ros.<module>:<function>``. Anything else (``os:system``, a module outside the
+    package, an attribute path) runs code chosen by whoever wrote the study file: refused
+    without ``--allow-code`` (docs/sweeps.md), before anything is imported."""
+    if allow_code:
+        return
+    import re
+    mod, _, name = path.partition(':')
+    why = None
+    if not re.fullmatch(r'admt_ros(\.[A-Za-z_][A-Za-z0-9_]*)+', mod) or not re.fullmatch(r'[A-Za-z_][A-Za-z0-9_]*', name):
+        why = 'is not a function of the admt_ros package (admt_ros.module:function)'
+    else:
+        import importlib
+        try:
+            m = importlib.import_module(mod)
+        except ImportError:
+            return                        # the target's own check says "cannot import"
+        fn = getattr(m, name, None)
+        if fn is None:
+            return
+        if not (callable(fn) and getattr(fn, '__module__', None) == mod and hasattr(fn, 'PARAMS')):
+            why = f'is not a registered sweep target (a function of {mod} that declares PARAMS)'
+    if why:
+        raise StudyError('function', f'{path!r} {why}; a study file that names other code runs it: '
+                         'pass --allow-code if you trust this file (docs/sweeps.md)')
+
+
+def parse(data, source: str = '', *, resolve: bool = True, allow_code: bool = False) -> Study:
     """Check a study mapping and resolve its target (imports the function / loads the
     scenario, validates every cell's parameters and the metric names)."""
     if not isinstance(data, dict):
@@ -288,6 +347,8 @@ def parse(data, source: str = '', *, resolve: bool = True) -> Study:
     if has_f and ':' not in data['function']:
         raise StudyError('function', f'must be module:callable, e.g. admt_ros.reproduce.train:sperling_cell '
                          f'(got {data["function"]!r})')
+    if has_f and resolve:
+        check_function(data['function'], allow_code)
     params = data.get('params') or {}
     if not isinstance(params, dict):
         raise StudyError('params', f'must be a mapping parameter -> value (got {_kind(params)})')
@@ -298,6 +359,7 @@ def parse(data, source: str = '', *, resolve: bool = True) -> Study:
     for i, b in enumerate(blocks):
         where = f'grid[{i}]' if isinstance(data['grid'], list) else 'grid'
         grid.extend(_block_cells(b, where))
+        _check_count(len(grid), 'grid', f'{len(grid)} after block {i}')
     if not grid:
         raise StudyError('grid', 'has no cells')
     if 'metrics' not in data:
@@ -346,8 +408,9 @@ def parse(data, source: str = '', *, resolve: bool = True) -> Study:
     return st
 
 
-def load(path: str | Path) -> Study:
-    """Read a study file (a path, or a name in config/studies/)."""
+def load(path: str | Path, allow_code: bool = False) -> Study:
+    """Read a study file (a path, or a name in config/studies/); ``allow_code``: see
+    check_function."""
     import yaml
     from ..core.scenario import resolve_config
     try:
@@ -365,4 +428,4 @@ def load(path: str | Path) -> Study:
         data = load_yaml_file(p, 'study')   # bounded (depth, values, aliases), UTF-8, a regular file
     except ParameterError as exc:
         raise StudyError('study', str(exc).split(': ', 1)[1] if ': ' in str(exc) else str(exc)) from None
-    return parse(data, str(p))
+    return parse(data, str(p), allow_code=allow_code)
