@@ -123,6 +123,7 @@ PLAN = [
     {'op': 'call', 'service': f'{PLANT}/pause', 'request': b64(b'\x00\x01\x00\x00\x00')},
     {'op': 'mark', 'name': 'resumed'},
     {'op': 'wait_messages', 'topic': f'{NS}/joint_states', 'more': 300},
+    {'op': 'wait_unadvertise', 'topic': f'{NS}/joint_states', 'timeout': 60},   # the plant exits at the end
 ]
 
 
@@ -159,17 +160,20 @@ def live(tmp_path_factory):
             'port': port, 'tmp': tmp}
 
 
-def bag_messages(bag, topic):
-    """stamp -> (decoded message, raw CDR) of a topic of the bag (mcap + mcap-ros2-support)."""
+def bag_messages(bag, topic, by_stamp=True):
+    """stamp -> (decoded message, raw CDR) of a topic of the bag (mcap + mcap-ros2-support), or
+    the list of them in log order."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
-    out = {}
+    out, seq = {}, []
     for f in sorted(Path(bag).glob('*.mcap')):
         with open(f, 'rb') as fh:
             for _, _, msg, m in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
                     topics=[topic]):
-                out.setdefault(stamp(m), (m, msg.data))
-    return out
+                seq.append((m, msg.data))
+                if by_stamp:
+                    out.setdefault(stamp(m), (m, msg.data))
+    return out if by_stamp else seq
 
 
 def stamp(m):
@@ -199,6 +203,13 @@ def test_joint_states_are_the_recorded_ones(live):
     assert all(rec[stamp(m)][1] == b for m, b in zip(got, sent))       # the very bytes, no re-encoding
     s = live['summary']['foxglove']
     assert s['clients_total'] == 1 and s['dropped'] == 0 and s['forwarded'] >= len(got)
+    gone = [t for e in ev if e['ev'] == 'unadvertise' for t in e['topics']]
+    assert f'{NS}/joint_states' in gone                      # channels follow the graph: the plant exited
+    # its counts on /diagnostics (in the bag), the last one its 'finished' status
+    diag = [st for m, _ in bag_messages(live['bag'], '/diagnostics', by_stamp=False) for st in m.status
+            if st.hardware_id == '/foxglove_server']
+    assert diag and diag[-1].message == 'finished'
+    assert {kv.key: kv.value for kv in diag[-1].values}['dropped'] == '0'
 
 
 def test_frames_are_the_plants_kinematics(live):
@@ -255,7 +266,8 @@ def test_parameters_through_the_view(live):
     got = {p['name']: p['value'] for p in vals[0]['parameters']}
     assert got[K1] == pytest.approx(20.0) and got[f'{PLANT}.real_time_factor'] == pytest.approx(1.0)
     every = {p['name']: p['value'] for p in vals[1]['parameters']}
-    assert every[K1] == got[K1] and f'{PLANT}.dt' in every and '/bag_recorder.output' in every
+    assert every[K1] == got[K1] and every[f'{PLANT}.dt'] == pytest.approx(0.001), sorted(every)
+    assert every[f'{NS}/smbsc_controller.model.mass'] == pytest.approx([0.2, 0.15, 0.15, 0.1])   # dotted names
     assert not any(n.startswith('/foxglove_server.') or n.startswith('/admt_harness.') for n in every)
     vals = vals[1:]
     with pytest.raises(ParameterError) as exc:
@@ -285,7 +297,8 @@ def test_replay_through_the_view(live):
             {'op': 'wait_messages', 'topic': f'{NS}/frame_transforms', 'count': 5}]
     with ros_domain() as d:
         rp = subprocess.Popen(ADMT + ['replay', str(live['bag']), '--start-paused', '--start-offset', f'{offset:.3f}',
-                                      '--foxglove', '--foxglove-port', str(port), '--foxglove-rate', '50'],
+                                      '--foxglove', '--foxglove-port', str(port), '--foxglove-rate', '50',
+                                      '--foxglove-topics', f'{NS}/joint_states'],
                               env=dict(env(), ROS_DOMAIN_ID=str(d)), stdout=subprocess.PIPE,
                               stderr=subprocess.STDOUT, text=True)
         try:
@@ -302,6 +315,8 @@ def test_replay_through_the_view(live):
     assert js and all(rec[stamp(m)][0].position == m.position for m in js)
     frames = [e for e in events if e['ev'] == 'message' and e['topic'] == f'{NS}/frame_transforms']
     assert len(frames) >= 5
+    advertised = {c['topic'] for e in events if e['ev'] == 'advertise' for c in e['channels']}
+    assert advertised == {f'{NS}/joint_states', f'{NS}/frame_transforms'}     # --foxglove-topics (and frames)
     assert f'ws://127.0.0.1:{port}' in out and 'decimated (--rate)' in out, out[-2000:]
 
 
@@ -325,3 +340,33 @@ def test_port_in_use_is_one_line():
             'bridge?); choose another with -p port:=N'], p.stderr
     finally:
         s.close()
+
+
+def test_drops_are_counted_and_said(ros_domain):
+    """The callbacks' bounded queue: what does not fit is counted per topic and said (WARN status,
+    log line, summary). The sender thread is stopped so nothing drains the queue."""
+    import rclpy
+    from rclpy.context import Context
+    from admt_ros.ros.foxglove_server import FoxgloveServer, format_summary
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        node = FoxgloveServer(context=ctx, config={'port': 0, 'max_queue': 2})
+        node._stop = True
+        node._thread.join()
+        cb = node._callback('/x/joint_states')
+        for _ in range(5):
+            cb(b'\x00\x01\x00\x00')
+        assert node.dropped['/x/joint_states'] == 3 and len(node._q) == 2
+        st = node.stats()
+        assert st['dropped'] == 3 and st['dropped:/x/joint_states'] == 3
+        assert '/x/joint_states: DROPPED 3' in format_summary(st)
+        sent = []
+        node.pub_diag.publish = sent.append
+        node._diagnostics('periodic')
+        assert sent[0].status[0].level == b'\x01' and '3 frames dropped' in sent[0].status[0].message   # WARN
+        node._stop = False
+        node.close()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -58,6 +58,8 @@ PARAMS = (
     Param('frames', True, "publish <ns>/frame_transforms for every plant from its joint_states", '', 'bool'),
     Param('frames_rate', 30.0, 'most frame transforms per second and plant (a display needs no more)', 'Hz',
           'float', min=0.0, exclusive_min=True),
+    Param('reliable', True, 'subscribe reliable, as every node here (false: best effort, which measured no '
+          'cheaper for the graph in bench/bench_foxglove.py)', '', 'bool'),
     Param('discovery_period', 0.1, 'how often the graph is checked for topics, services and nodes', 's',
           'float', min=0.01),
     Param('max_queue', 4096, 'messages waiting for the sender thread before new ones are dropped (counted)', '',
@@ -92,6 +94,13 @@ def plant_kind(topic: str, publisher_names) -> str | None:
 
 
 # ----------------------------------------------------------------------------- parameters
+
+def split_name(name: str):
+    """'<node fqn>.<parameter>' -> (node fqn, parameter): the parameter may hold dots
+    (``model.mass``), a node name cannot."""
+    i = name.find('.', name.rfind('/') + 1)
+    return (name[:i], name[i + 1:]) if i > 0 else (name, '')
+
 
 def ros_to_native(pv):
     """rcl_interfaces/ParameterValue -> (python value, foxglove ParameterType hint or None)."""
@@ -161,6 +170,10 @@ class FoxgloveServer(Node):
         self.finished = False
         self.exit_code = 0
         self._period = 1.0 / cfg['rate'] if cfg['rate'] > 0 else 0.0
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        self._qos = msgs.QOS if cfg['reliable'] else QoSProfile(
+            reliability=ReliabilityPolicy.BEST_EFFORT, history=msgs.QOS.history, depth=100,
+            durability=msgs.QOS.durability)
         self.channels = {}            # topic -> foxglove channel (ROS topics and frame topics)
         self.types = {}               # topic -> ROS type name
         self.subs = {}                # topic -> raw subscription (only while wanted)
@@ -366,7 +379,7 @@ class FoxgloveServer(Node):
                 except (ImportError, AttributeError):
                     self.get_logger().warning(f'{t}: message type {typ} not importable; not forwarded')
                     continue
-                self.subs[t] = self.create_subscription(cls, t, self._callback(t), msgs.QOS, raw=True)
+                self.subs[t] = self.create_subscription(cls, t, self._callback(t), self._qos, raw=True)
 
     # ------------------------------------------------------------------ forwarding
     def _callback(self, topic):
@@ -505,7 +518,7 @@ class FoxgloveServer(Node):
         by_node = collections.defaultdict(list)
         if names:
             for n in names:
-                node, _, pname = n.rpartition('.')
+                node, pname = split_name(n)
                 if node.startswith('/') and pname:
                     by_node[node].append(pname)
         else:
@@ -532,7 +545,7 @@ class FoxgloveServer(Node):
         from foxglove import StatusLevel
         by_node = collections.defaultdict(list)
         for p in params:
-            node, _, pname = p.name.rpartition('.')
+            node, pname = split_name(p.name)
             by_node[node].append((pname, p))
         names = []
         for fqn, items in by_node.items():

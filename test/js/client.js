@@ -8,7 +8,7 @@
 // Plan steps: {"op": "subscribe", "topics": [...]}, {"op": "wait_messages", "topic", "count" | "more"},
 // {"op": "call", "service", "request" (base64 CDR)}, {"op": "get_params", "names"},
 // {"op": "set_params", "params": [{"name", "value", "type"?}]}, {"op": "sleep", "s"},
-// {"op": "mark", "name"}, {"op": "wait_file", "path"}. Usage: node client.js ws://HOST:PORT PLAN.json [connect_timeout_s]
+// {"op": "mark", "name"}, {"op": "wait_file", "path"}, {"op": "wait_unadvertise", "topic"}. Usage: node client.js ws://HOST:PORT PLAN.json [connect_timeout_s [quiet]]
 'use strict';
 const { FoxgloveClient } = require('@foxglove/ws-protocol');
 const WebSocket = require('ws');
@@ -19,6 +19,7 @@ const fs = require('fs');
 const url = process.argv[2];
 const plan = JSON.parse(fs.readFileSync(process.argv[3], 'utf8'));
 const connectTimeout = 1000 * Number(process.argv[4] || 60);
+const quiet = process.argv[5] === 'quiet';     // count messages only (the bench: no printing per message)
 const out = (o) => process.stdout.write(JSON.stringify(o) + '\n');
 const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
 
@@ -50,26 +51,10 @@ function decoderFor(ch) {
   return (bytes) => type.toObject(type.decode(bytes), { longs: Number, defaults: true });
 }
 
-function connect() {
-  return new Promise((resolve, reject) => {
-    const ws = new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL, 'foxglove.sdk.v1']);
-    const client = new FoxgloveClient({ ws });
-    client.on('open', () => resolve(client));
-    client.on('error', (e) => reject(e));
-  });
-}
+let closed = false;
 
-async function main() {
-  const end = Date.now() + connectTimeout;
-  let client;
-  for (;;) {
-    try { client = await connect(); break; } catch (e) {
-      if (Date.now() > end) throw new Error(`no server at ${url}: ${e.message}`);
-      await sleep(200);
-    }
-  }
-  let closed = false;
-  client.on('close', () => { closed = true; out({ ev: 'close' }); notify(); });
+function attach(client, isOpen) {
+  client.on('close', () => { if (isOpen()) { closed = true; out({ ev: 'close' }); notify(); } });
   client.on('serverInfo', (i) => out({ ev: 'server_info', name: i.name, capabilities: i.capabilities,
                                        encodings: i.supportedEncodings }));
   client.on('advertise', (chs) => {
@@ -95,6 +80,7 @@ async function main() {
     if (!c) return;
     const topic = c.channel.topic;
     counts.set(topic, (counts.get(topic) || 0) + 1);
+    if (quiet) { notify(); return; }
     const bytes = new Uint8Array(data.buffer, data.byteOffset, data.byteLength);
     const ev = { ev: 'message', topic, log_time: Number(timestamp) };
     if (c.decode) ev.decoded = c.decode(bytes); else ev.data = Buffer.from(bytes).toString('base64');
@@ -115,7 +101,32 @@ async function main() {
   });
   client.on('parameterValues', (p) => { out({ ev: 'parameters', id: p.id, parameters: p.parameters }); notify(); });
   client.on('status', (s) => { out({ ev: 'status', level: s.level, message: s.message }); notify(); });
+}
 
+function connect() {
+  return new Promise((resolve, reject) => {
+    const ws = new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL, 'foxglove.sdk.v1']);
+    const client = new FoxgloveClient({ ws });
+    let open = false;
+    client.on('open', () => { open = true; resolve(client); });
+    client.on('error', (e) => { if (!open) reject(e); });
+    attach(client, () => open);        // before any server message can arrive
+  });
+}
+
+async function main() {
+  const end = Date.now() + connectTimeout;
+  let client;
+  for (;;) {
+    try { client = await connect(); break; } catch (e) {
+      if (Date.now() > end) throw new Error(`no server at ${url}: ${e.message}`);
+      await sleep(200);
+    }
+  }
+  await run(client);
+}
+
+async function run(client) {
   for (const step of plan) {
     if (closed) break;
     if (step.op === 'subscribe') {
@@ -155,6 +166,9 @@ async function main() {
       out({ ev: 'mark', name: step.name });
     } else if (step.op === 'wait_file') {        // the test does something meanwhile (e.g. ros2 param set)
       await until(() => fs.existsSync(step.path), 1000 * (step.timeout || 60), `the file ${step.path}`);
+    } else if (step.op === 'wait_unadvertise') {  // the server removes the channel (or closes)
+      await until(() => !channels.has(step.topic) || closed, 1000 * (step.timeout || 60),
+                  `${step.topic} to be removed`);
     } else if (step.op === 'wait_close') {
       await until(() => closed, 1000 * (step.timeout || 120), 'the server to close');
     }
