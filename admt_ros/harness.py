@@ -55,6 +55,30 @@ class GraphConflict(RuntimeError):
     """Another admt_ros graph runs in the chosen domain (one-line message)."""
 
 
+class NodeDied(RuntimeError):
+    """A node of the graph ended before the run did (one-line message). ``role``: 'plant',
+    'controller', 'recorder' or 'node'; ``rc``: its exit status (negative: the signal)."""
+
+    def __init__(self, role: str, name: str, rc: int, last: str, wall_s: float, record_dir=None):
+        how = f'was killed by signal {-rc}' if rc < 0 else f'exited with status {rc}'
+        msg = f'the {role} {name} {how} after {wall_s:.1f} s of wall time'
+        if last:
+            msg += f' (its last line: {last[:300]})'
+        if role == 'recorder' and record_dir:
+            msg += f'; the bag {record_dir} is not sealed: admt-ros bag reindex {record_dir}'
+        super().__init__(msg)
+        self.role, self.name, self.rc = role, name, rc
+
+
+def _last_line(text: str) -> str:
+    """The last error line of a node's log (else its last line), for a one-line reason."""
+    lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
+    for ln in reversed(lines):
+        if '[ERROR]' in ln or ': error: ' in ln or 'Error' in ln:
+            return ln
+    return lines[-1] if lines else ''
+
+
 def dds_env() -> dict:
     """Environment of our runs: localhost discovery, our Fast DDS profile unless the user chose
     one (``scenario.dds_profile_env``: discovery on localhost in 0.1-0.4 s instead of ~2 s)."""
@@ -192,15 +216,40 @@ def decode_raw(spec: graph_mod.Graph, raw: dict) -> dict:
     return out
 
 
+def is_own_command(spec: graph_mod.Graph, m, alias=None) -> bool:
+    """A command the bound controller could have sent: its frame_id (the controller's fully
+    qualified name, docs/conventions.md) and joint names the plant knows (or none, one effort
+    per input). Anything else on the topic is a stray publisher's: counted, never decoded
+    into the signals (a JointState{name: ['x']} made signals_from_messages a KeyError)."""
+    if alias is None:
+        alias = {n: i for names in (spec.command_names, spec.input_names) for i, n in enumerate(names)}
+    names = list(getattr(m, 'name', []) or [])
+    effort = getattr(m, 'effort', [])
+    fid = getattr(getattr(m, 'header', None), 'frame_id', '')
+    if spec.controller is not None and fid and fid != spec.controller.fqn:
+        return False
+    if names:
+        return len(names) == len(effort) and all(n in alias for n in names)
+    return len(effort) == len(spec.input_names)
+
+
+def foreign_commands(spec: graph_mod.Graph, messages: dict) -> int:
+    """Messages on the command topic that are not the bound controller's (is_own_command)."""
+    if spec.controller is None:
+        return 0
+    return sum(1 for _, m in messages.get(f'{spec.ns}/effort_command', []) if not is_own_command(spec, m))
+
+
 def signals_from_messages(spec: graph_mod.Graph, messages: dict) -> SimResult:
     """Assemble a SimResult (row k = stamp t_k) from collected messages."""
     from .ros.msgs import output_values
     ns = spec.ns
 
-    def by_stamp(topic):
+    def by_stamp(topic, keep=None):
         d = {}
         for t_ns, m in messages.get(topic, []):
-            d.setdefault(t_ns, m)   # a stamp seen again (a plant ~/reset) keeps the first
+            if keep is None or keep(m):
+                d.setdefault(t_ns, m)   # a stamp seen again (a plant ~/reset) keeps the first
         return d
 
     js = by_stamp(f'{ns}/joint_states')
@@ -225,7 +274,7 @@ def signals_from_messages(spec: graph_mod.Graph, messages: dict) -> SimResult:
     ref_task = {}
     if spec.controller is not None:
         alias = {n: i for names in (spec.command_names, spec.input_names) for i, n in enumerate(names)}
-        cmd = by_stamp(f'{ns}/effort_command')
+        cmd = by_stamp(f'{ns}/effort_command', lambda m: is_own_command(spec, m, alias))
         for k, s in enumerate(stamps):
             if s in cmd:
                 m = cmd[s]
@@ -279,6 +328,7 @@ class HarnessResult:
     startup_s: float | None = None                         # harness start -> the plant's first step
     plant_exit: int | None = None                          # the plant's exit status (subprocess) / exit_code
     viewer_stats: dict = field(default_factory=dict)       # the foxglove_server's 'finished' status values
+    foreign_commands_seen: int = 0                         # command-topic messages not from the bound controller
 
 
 def _params_list(d: dict):
@@ -430,7 +480,8 @@ class _Run:
                              domain_id=self.domain, plant_stats=_typed(pfinal), controller_stats=_typed(cfinal),
                              expected=expected, received=received, lost=lost,
                              startup_s=float(first) - self.t0_epoch if first else None, plant_exit=plant_exit,
-                             viewer_stats=_typed((obs.final('/foxglove_server') if obs is not None else None) or {}))
+                             viewer_stats=_typed((obs.final('/foxglove_server') if obs is not None else None) or {}),
+                             foreign_commands_seen=foreign_commands(spec, messages))
 
     def _wait_collected(self):
         """Without a recorder: wait (bounded) until the observer holds what was reported."""
@@ -602,13 +653,20 @@ class _Subprocess(_Run):
                     tail = _tail(logs[name])
                     if rc == 2 and 'already runs' in tail:
                         raise GraphConflict(tail.splitlines()[-1])
-                    raise RuntimeError(f'{name} exited early with {rc}: {tail}')
+                    if rc == 2 and ': error: ' in tail:   # a refused parameter: its one line
+                        raise RuntimeError(f'{name} exited early with {rc}: {_last_line(tail)}')
+                    role = ('controller' if spec.controller is not None and name == spec.controller.executable
+                            else 'recorder' if name == 'bag_recorder' else 'node')
+                    raise NodeDied(role, name, rc, _last_line(tail), time.monotonic() - self.t0,
+                                   self.record_dir)
                 if time.monotonic() > deadline:
                     raise TimeoutError(f'scenario {spec.scenario.name} did not finish within {self.timeout:.0f} s: '
                                        f'{_tail(logs[plant])}')
             prc = procs[plant].returncode
             if prc == 2 and 'already runs' in _tail(logs[plant]):
                 raise GraphConflict(_tail(logs[plant]).splitlines()[-1])
+            if prc < 0:                       # killed (kill -9): not a model error
+                raise NodeDied('plant', spec.plant.fqn, prc, '', time.monotonic() - self.t0)
             self.spin_until(lambda: self.observer is not None and self.observer.final(spec.plant.fqn) is not None,
                             END_WAIT_S)
             # the controller next: its final status carries what it published

@@ -45,6 +45,7 @@ def summarize(s, args, res) -> dict:
                'late_steps': ps.get('late_steps'), 'late_steps_after_grace': ps.get('late_steps_after_grace'),
                'max_lateness_s': ps.get('max_lateness_s'), 'held_commands': ps.get('held_commands'),
                'rejected_commands': ps.get('rejected_commands'), 'foreign_commands': ps.get('foreign_commands'),
+               'foreign_commands_seen': getattr(res, 'foreign_commands_seen', 0),
                'stale_commands': ps.get('stale_commands'),
                'plant_error': res.plant_error, 'returncodes': res.returncodes,
                'topics': dict(res.received), 'topics_source': 'bag' if res.record_dir else 'collected',
@@ -95,7 +96,8 @@ def human_summary(s, summary: dict, sig) -> list[str]:
         rt += (f"; late steps {summary['late_steps']} ({summary['late_steps_after_grace']} after the start-up grace), "
                f"max lateness {_g(summary['max_lateness_s'], 's', 3)}, held commands {summary['held_commands']}")
     out.append(rt)
-    faults = {k: summary.get(k) for k in ('rejected_commands', 'foreign_commands', 'stale_commands')}
+    faults = {k: summary.get(k) for k in ('rejected_commands', 'foreign_commands', 'stale_commands',
+                                          'foreign_commands_seen')}
     if summary['time_mode'] != 'realtime':
         faults.update(late_steps=summary.get('late_steps'), held_commands=summary.get('held_commands'))
     bad = {k: v for k, v in faults.items() if v}
@@ -118,7 +120,7 @@ def _echo(line: str):
 
 def run(args) -> int:
     from .core import scenario as scn
-    from .harness import GraphConflict, run_scenario
+    from .harness import GraphConflict, NodeDied, run_scenario
     import os
     # kinds by name only: the nodes start before this process imports a model (the
     # reference kind and every parameter are checked by graph.build right after)
@@ -159,6 +161,9 @@ def run(args) -> int:
     except GraphConflict as exc:
         print(f'admt-ros run: error: {exc}', file=sys.stderr)
         return 2
+    except NodeDied as exc:             # one line; statuses in docs/conventions.md
+        print(f'admt-ros run: error: {exc}', file=sys.stderr)
+        return {'controller': 4, 'recorder': 6}.get(exc.role, 1)
     except (RuntimeError, TimeoutError) as exc:
         print(f'admt-ros run: error: {exc}', file=sys.stderr)
         return 1
@@ -177,6 +182,11 @@ def run(args) -> int:
     for t, c in sorted(res.received.items()):
         rep = res.expected.get(t)
         print(f'  {t}: {c}' + (f' (reported published: {rep})' if rep is not None and rep != c else ''))
+    stray = max(getattr(res, 'foreign_commands_seen', 0) or 0, summary.get('foreign_commands') or 0)
+    if stray:
+        print(f'admt-ros run: warning: {stray} commands on {res.spec.ns}/effort_command did not come from the '
+              f'bound controller {res.spec.controller.fqn if res.spec.controller else "(none)"} (a stray '
+              'publisher on the graph); they are not in the signals', file=sys.stderr)
     for t, (a, b) in res.lost.items():
         print(f'admt-ros run: warning: {t}: {b} of the {a} messages its publishers reported '
               f'{"are in the bag" if args.record else "arrived"} ({a - b} lost)', file=sys.stderr)

@@ -496,3 +496,24 @@ def test_sigkilled_sweep_leaves_no_orphans(tmp_path):
         except ProcessLookupError:
             pass
     assert not left, f'orphans after SIGKILL: {left}'
+
+
+# --------------------------------------------------------------------------- live graph (items 2, 11)
+def test_stray_commands_are_counted_not_decoded_into_the_signals():
+    """A node publishing JointState{name: ['x']} on <ns>/effort_command made the harness die
+    with a KeyError in signals_from_messages; one copying the joint names drove the signals.
+    Only the bound controller's commands (its frame_id, known names) make the signals."""
+    from types import SimpleNamespace as S
+    from admt_ros.core import graph as g, scenario as scn
+    from admt_ros.harness import foreign_commands, signals_from_messages
+    spec = g.build(scn.load('continuum_circle_smbsc'))
+    nq, names = len(spec.joint_names), list(spec.command_names)
+    js = [(k, S(name=list(spec.joint_names), position=[0.0] * nq, velocity=[0.0] * nq, effort=[0.0] * nq))
+          for k in range(3)]
+    own = [(k, S(name=names, effort=[1.0] * len(names), header=S(frame_id=spec.controller.fqn))) for k in range(3)]
+    stray = [(0, S(name=['x'], effort=[5.0], header=S(frame_id='/x'))),
+             (1, S(name=names, effort=[9.0] * len(names), header=S(frame_id='/stray'))),
+             (2, S(name=names[:2], effort=[1.0], header=S(frame_id=spec.controller.fqn)))]
+    m = {f'{spec.ns}/joint_states': js, f'{spec.ns}/effort_command': stray + own}
+    r = signals_from_messages(spec, m)
+    assert (r.u == 1.0).all() and foreign_commands(spec, m) == 3

@@ -25,8 +25,8 @@ PLANT_NODE_PARAMS = (
     Param('command_wait', 5.0, 'realtime with a controller: control periods, from the publication of a state, '
           'that the next step waits for the command answering it before it applies the older one it holds '
           '(counted: held_commands); 0: never waits', '', 'float', min=0.0),
-    Param('lockstep_timeout', 0.0, 'lockstep: stop with exit status 4 after this wall time without a command '
-          '(0: wait for ever)', 's', 'float', min=0.0),
+    Param('lockstep_timeout', 120.0, 'lockstep: stop with exit status 4 after this wall time without a command '
+          '(0: wait for ever; the default outlasts a cold numba compile of the controller)', 's', 'float', min=0.0),
     Param('marker_period', 0.05, 'simulated time between MarkerArray drawings (0: off)', 's', 'float', min=0.0),
     Param('diagnostics_period', 1.0, 'wall time between /diagnostics reports (0: events only)', 's', 'float', min=0.0),
     Param('publish_clock', True, 'publish /clock with the simulation time while it has subscribers', '', 'bool'),
