@@ -215,6 +215,40 @@ def test_creep_fast_path_equals_step_path(which, request):
     assert np.allclose(got[..., 0], Y, rtol=1e-8, atol=1e-6) and np.allclose(got[..., 1], Q, rtol=1e-8, atol=1e-6)
     dq = res.outputs['derailment_quotient']
     assert np.allclose(dq[:, -2], dq[:, :8].max(axis=1)) and np.all(dq[:, -1] == pytest.approx(plant.nadal_limit))
+    # the step path's derailment monitor (what /diagnostics reports) is the batch evaluation
+    diag = plant.diagnostics(res.t[-1], np.r_[res.q[-1], res.qd[-1]])
+    d = fast['derailment']
+    assert diag['max_y_over_q_2m'] == pytest.approx(d['max_y_over_q_2m'], rel=1e-9)
+    assert diag['max_flange_penetration'] == pytest.approx(d['max_flange_penetration_m'], abs=1e-12)
+    assert diag['fault:derailed'] == float(d['derailed'][-1])
+
+
+def test_derailment_is_flagged_and_latched(creep_wagon):
+    p = creep_wagon
+    N, n = 300, p._window(p.default_dt)
+    assert n == 50                                   # 2 m at 20 m/s, 2 ms
+    t = np.arange(N) * p.default_dt
+    Q = np.full((N, 4, 2), 0.5 * p.axle_load)
+    Y = np.zeros((N, 4, 2))
+    y = np.zeros((N, 4))
+    wheel = {'Y': Y, 'Q': Q, 'y': y}
+    r = p.derailment(t, wheel)
+    assert not r['derailed'].any() and r['time_s'] is None
+    # Y/Q = 1.5 on one wheel from sample 50: the trailing 2 m mean passes Nadal (1.342) once
+    # k/n > 1.342/1.5 of the window holds it
+    Y[50:, 0, 0] = 1.5 * Q[50:, 0, 0]
+    k = 50 + math.ceil(n * p.nadal_limit / 1.5) - 1
+    r = p.derailment(t, wheel)
+    assert r['time_s'] == pytest.approx(t[k]) and r['cause'] == 'Y/Q (2 m) over Nadal' and r['wheelset'] == 1
+    assert not r['derailed'][:k].any() and r['derailed'][k:].all()          # every later sample marked
+    # a flange penetration past h / tan(gamma) flags at once; the flag stays when it recedes
+    Y[:] = 0.0
+    y[120:130, 2] = -(p.vp['flange_clearance'] + p.flange_penetration_limit + 1e-4)
+    r = p.derailment(t, wheel)
+    assert r['time_s'] == pytest.approx(t[120]) and r['cause'] == 'flange penetration' and r['wheelset'] == 3
+    assert r['derailed'][120:].all() and not r['derailed'][:120].any()
+    assert p.flange_penetration_limit == pytest.approx(0.028 / math.tan(math.radians(70.0)))
+    assert p.prudhomme_limit == pytest.approx(0.85 * (10 + p.axle_load / 3e3) * 1e3)   # EN 14363: wagons
 
 
 def test_static_wheel_forces_on_perfect_track(creep_coach):

@@ -11,8 +11,10 @@ for the model, the reading of the garbled Tables 3-4 and the source of every def
   and damping of Table 3 (vertical at each rail, lateral at each rail); 27 DOF.
 * freight: car body (y, z, roll, pitch, yaw), two bolsters (y, z, roll), four side
   frames (y, z, pitch), four wheelsets (y, z, roll): three-piece 18-100 bogies with
-  spring sets and smoothed-Coulomb friction wedges between bolster and side frames,
-  stiff axle-box contacts (Table 4), centre plate/side bearings; 35 DOF.
+  spring sets and friction wedges between bolster and side frames (smoothed Coulomb in the
+  track-following model; stick-slip elements, a stiffness in series with a Coulomb slider,
+  for wedges, centre plate and side bearers in the creep model), stiff axle-box contacts
+  (Table 4), centre plate/side bearings; 35 DOF (creep: 49 and the sliders' states).
 
 Excitation: the FRA irregularity (vertical profile, alignment, cross-level) sampled at
 each wheelset, wheelset i at track position s_i(t) = v t - (x_front - x_i), i.e. with
@@ -39,6 +41,8 @@ WHEELSET_MODELS = ('track_following', 'creep')
 #: track-rate step for the instantaneous wheel-load outputs (central difference) [s]
 RATE_H = 1e-4
 MAX_DT = 0.005          # IMU outputs at >= 200 Hz
+#: Y/Q evaluation distance of the derailment flag (EN 14363 / UIC 518: 2 m) [m]
+DERAILMENT_WINDOW_M = 2.0
 #: generated track realisations per process (shared, read-only; core.memo)
 _TRACKS = LRU('train_track', 8)
 
@@ -83,7 +87,7 @@ PASSENGER = (
     _p('passenger.floor_height', 1.2, 'car body floor (IMU) above the rail head', 'm', exclusive_min=True),
     # wheelset_model: creep
     _p('passenger.wheelset_yaw_inertia', 1120.0, 'wheelset yaw inertia Izz (creep model; Manchester benchmark vehicle 1)', 'kg m^2', exclusive_min=True),
-    _p('passenger.conicity', 0.15, 'equivalent conicity of the wheel/rail pair (creep model; new S1002/UIC60-like, estimate)', '', exclusive_min=True, max=1.0),
+    _p('passenger.conicity', 0.15, 'equivalent conicity lambda (creep model: rolling radii r0 +- lambda y up to the flange; new S1002/UIC60-like, estimate)', '', exclusive_min=True, max=1.0),
     _p('passenger.flange_clearance', 0.007, 'lateral play of the wheelset to flange contact (creep model; estimate for 1435 mm gauge)', 'm', exclusive_min=True),
 )
 
@@ -124,11 +128,15 @@ FREIGHT = (
     _p('freight.floor_height', 1.3, 'wagon floor (IMU) above the rail head', 'm', exclusive_min=True),
     # wheelset_model: creep
     _p('freight.wheelset_yaw_inertia', 700.0, 'wheelset yaw inertia Izz (creep model; m r_g^2, estimate)', 'kg m^2', exclusive_min=True),
-    _p('freight.conicity', 0.2, 'equivalent conicity (creep model; worn freight profile, estimate)', '', exclusive_min=True, max=1.0),
+    _p('freight.conicity', 0.2, 'equivalent conicity lambda (creep model: rolling radii r0 +- lambda y up to the flange; 0.2: a worn freight wheel, estimate)', '', exclusive_min=True, max=1.0),
     _p('freight.flange_clearance', 0.009, 'lateral play of the wheelset to flange contact (creep model; estimate)', 'm', exclusive_min=True),
     _p('freight.bolster_yaw_inertia', 310.0, 'bolster yaw inertia (creep model; slender bar of 2.5 m, estimate)', 'kg m^2', exclusive_min=True),
     _p('freight.wedge_semi_spacing', 0.2, 'half the longitudinal distance of the two wedges of a spring set (creep model; estimate)', 'm', exclusive_min=True),
     _p('freight.centre_plate_friction_torque', 13.2e3, 'centre-plate friction torque against bogie yaw (creep model; 0.3 x half the body weight x 2/3 of a 0.15 m plate radius, estimate)', 'N m'),
+    _p('freight.wedge_stick_stiffness', 1e8, 'stiffness of a stuck wedge contact in each direction (creep model: in series with the Coulomb slider; reading: the Table 4 steel-on-steel contact stiffness, no published wedge value found, docs/train.md 9.6)', 'N/m', exclusive_min=True),
+    _p('freight.centre_plate_stick_stiffness', 2e6, 'yaw stiffness of the stuck centre plate (creep model: in series with its friction torque; reading: 1e8 N/m at +-0.1 m, no source)', 'N m/rad', exclusive_min=True),
+    _p('freight.side_bearer_preload', 0.0, 'vertical preload of each side bearer (creep model; 18-100: side bearers with clearance, none in straight running)', 'N'),
+    _p('freight.side_bearer_friction', 0.3, 'friction coefficient of the side bearers (creep model; estimate)', ''),
 )
 
 COMMON = (
@@ -154,7 +162,9 @@ COMMON = (
     Param('wheel_rail_friction', 0.3, 'wheel-rail friction coefficient mu (creep saturation and Nadal limit)', '', min=0.0, exclusive_min=True),
     Param('creep_factor', 1.0, 'factor on Kalker\'s creep coefficients (1: the theory; measured ones are often 0.5-0.8 of it)', '', min=0.0, exclusive_min=True),
     Param('rail_head_radius', 0.3, 'transverse radius of the rail head for the Hertz ellipse (UIC60: 0.3 m)', 'm', min=0.0, exclusive_min=True),
-    Param('tread_contact_angle', 0.025, 'contact angle of the tread contact: rail inclination 1:40', 'rad', min=0.0, max=0.5),
+    Param('tread_contact_angle', 0.025, 'contact angle delta0 of the centred wheelset (creep model; rail inclination 1:40): the contact-angle function is delta0 +- epsilon y / b', 'rad', min=0.0, max=0.5),
+    Param('contact_angle_parameter', 0.0, "Wickens' contact-angle parameter epsilon of the equivalent profile: delta_left - delta_right = 2 epsilon y / b, gravitational stiffness W epsilon / b (creep model; 0: epsilon = the conicity, the value of coned wheels on knife-edge rails)", '', min=0.0, max=50.0),
+    Param('flange_height', 0.028, 'flange height above the tread: with the flange angle it sets the derailment bound of the flange penetration, h / tan(flange_angle) (creep model; 28 mm, S1002 / GOST wheels)', 'm', min=0.0, exclusive_min=True),
     Param('flange_angle', 70.0, 'flange contact angle for the Nadal limit', 'deg', min=0.0, exclusive_min=True, max=89.0),
 )
 
@@ -200,6 +210,8 @@ class TrainPlant(PlantModel):
         self.mbs = mbs
         self.ss = StateSpace(mbs, v_eps=sub.get('friction_velocity', 0.01))
         self.n = mbs.n
+        self.nss = self.ss.nss
+        self.nxm = 2 * self.n + self.nss          # mechanical state: [q, q', stick-slip sliders]
         self.joint_names = tuple(mbs.coordinate_names())
         self.input_names = tuple(e.label for e in mbs.elements if e.kind == 'actuator')
         self.nu = len(self.input_names)
@@ -207,8 +219,9 @@ class TrainPlant(PlantModel):
         if self.creep:
             self._contact_setup()
         self.check_dt(self.default_dt)
-        self._disc = self.ss.discretise(self.default_dt)
+        self._disc = None               # the exact discretisation: on the first step (linear analyses need none)
         self._wcache = (None, None)
+        self._mon = None                            # the step path's derailment monitor
         self._delays = np.ascontiguousarray(self.wheelset_x[0] - self.wheelset_x)
 
     # -- geometry ---------------------------------------------------------------------
@@ -246,6 +259,7 @@ class TrainPlant(PlantModel):
                                  axle_load=axle_load, f11=f11, f22=f22, mu=p['wheel_rail_friction'],
                                  clearance=P['flange_clearance'], k_flange=kt[0], c_flange=ct[0],
                                  law=wrl.CREEP_LAWS[p['creep_law']], tread_angle=p['tread_contact_angle'],
+                                 epsilon=p['contact_angle_parameter'] or P['conicity'],
                                  h_align=hy, h_cross=hc, rails=tuple(vertical))
             mbs.wheelrail(ws, xw, c, label=f'{ws.name}_wheelrail')
             self.contacts.append(c)
@@ -340,13 +354,22 @@ class TrainPlant(PlantModel):
                 y = side * dsb
                 mbs.spring(bo, (xb, y, hcp), body, (xb, y, hcp), 'z', kcp / 2, ccp / 2, 'centre_plate_z')
             mbs.spring(bo, (xb, 0, hcp), body, (xb, 0, hcp), 'y', kcp, ccp, 'centre_plate_y')
-            if self.creep and P['centre_plate_friction_torque'] > 0:
-                # bogie yaw on the centre plate: friction torque T as two longitudinal friction
-                # elements at +-r (attached at the CoG heights: no spurious pitch coupling)
+            if self.creep:
+                # bogie yaw on the body: the centre plate's friction torque T (stick-slip: yaw
+                # stiffness K_cp in series with the slider) as two longitudinal elements at +-r,
+                # attached at the CoG heights (no spurious pitch coupling); the side bearers'
+                # friction mu_sb P at +-d_sb when preloaded (constant-contact bearers)
                 r = 0.1
-                for side in (1, -1):
-                    mbs.friction(bo, (xb, side * r, hbo), body, (xb, side * r, hc), 'x',
-                                 P['centre_plate_friction_torque'] / (2 * r), 'centre_plate_yaw')
+                T, kcp_yaw = P['centre_plate_friction_torque'], P['centre_plate_stick_stiffness']
+                if T > 0:
+                    for side in (1, -1):
+                        mbs.stick_slip(bo, (xb, side * r, hbo), body, (xb, side * r, hc), 'x',
+                                       kcp_yaw / (2 * r * r), T / (2 * r), 'centre_plate_yaw')
+                f_sb = P['side_bearer_friction'] * P['side_bearer_preload']
+                if f_sb > 0:
+                    for side in (1, -1):
+                        mbs.stick_slip(bo, (xb, side * dsb, hbo), body, (xb, side * dsb, hc), 'x',
+                                       P['wedge_stick_stiffness'], f_sb, 'side_bearer_x')
             sfs = []
             for side, tag in ((1, 'L'), (-1, 'R')):
                 y = side * ds
@@ -364,21 +387,27 @@ class TrainPlant(PlantModel):
                     if f0_y > 0:
                         mbs.friction(sf, (xb, y, hss), bo, (xb, y, hss), 'y', f0_y, 'wedge_y')
                 else:
-                    # the two wedges sit ahead of and behind the bolster (x = xb +- e) and the
-                    # spring nest spreads over the window: the side frame's yaw against the
-                    # bolster is restrained by them (half the set each, fore and aft)
-                    e = P['wedge_semi_spacing']
+                    # the two wedges of a set sit ahead of and behind the bolster (x = xb +- e),
+                    # pressed on the side-frame columns by the normal force N of their springs.
+                    # Each is a stick-slip element (stiffness k_w in series with a slider) in
+                    # each direction: vertical and lateral on the column face (limits mu N and
+                    # wedge_lateral_factor mu N) and longitudinal (the wedge rides its slope
+                    # when the column moves it along x: limit mu N). The geometry gives the
+                    # in-plane couples: the x elements at +-d_s (the two side frames) resist the
+                    # bogie's warp (lozenging) with 4 k_w d_s^2 while stuck and with the Coulomb
+                    # couple 4 mu N d_s while they slide; the y elements at +-e a side frame's
+                    # yaw against the bolster (2 k_w e^2, 2 mu N e). The spring nest's shear
+                    # (k_y of the coils, half the set fore and aft) acts in parallel.
+                    e, kw = P['wedge_semi_spacing'], P['wedge_stick_stiffness']
+                    fw_z, fw_y = f0_z / 2, f0_y / 2                    # one wedge
                     for xe in (xb + e, xb - e):
                         mbs.spring(sf, (xe, y, hss), bo, (xe, y, hss), 'y', ky / 2, 0.0, 'spring_set_y')
-                        mbs.friction(sf, (xe, y, hss), bo, (xe, y, hss), 'z', f0_z / 2, 'wedge_z')
-                        if f0_y > 0:
-                            mbs.friction(sf, (xe, y, hss), bo, (xe, y, hss), 'y', f0_y / 2, 'wedge_y')
-                    # longitudinal side frame - bolster (warp): spring-set shear (k_x = k_y of
-                    # the coil springs) and the wedge friction (wedge_lateral_factor), at the
-                    # CoG heights of the two bodies
+                        mbs.stick_slip(sf, (xe, y, hss), bo, (xe, y, hss), 'z', kw, fw_z, 'wedge_z')
+                        mbs.stick_slip(sf, (xe, y, hss), bo, (xe, y, hss), 'y', kw, fw_y, 'wedge_y')
+                        mbs.stick_slip(sf, (xe, y, hsf), bo, (xe, y, hbo), 'x', kw, fw_z, 'wedge_x')
+                    # longitudinal side frame - bolster: the spring-set shear (k_x = k_y of the
+                    # coil springs), at the CoG heights of the two bodies
                     mbs.spring(sf, (xb, y, hsf), bo, (xb, y, hbo), 'x', ky, 0.0, 'spring_set_x')
-                    if f0_y > 0:
-                        mbs.friction(sf, (xb, y, hsf), bo, (xb, y, hbo), 'x', f0_y, 'wedge_x')
             name = 'front' if i == 0 else 'rear'
             mbs.actuator(bo, (xb, 0, hcp), body, (xb, 0, hcp), 'z', f'secondary_{name}_z')
             mbs.actuator(bo, (xb, 0, hcp), body, (xb, 0, hcp), 'y', f'secondary_{name}_y')
@@ -408,9 +437,12 @@ class TrainPlant(PlantModel):
         c0 = self.contacts[0]
         self.axle_load = c0.axle_load
         self.nadal_limit = wrl.nadal_limit(p['flange_angle'], p['wheel_rail_friction'])
-        self.prudhomme_limit = wrl.prudhomme_limit(c0.axle_load)
+        # EN 14363: alpha = 1 for coaches and locomotives, 0.85 for wagons
+        self.prudhomme_alpha = 0.85 if self.vehicle == 'freight' else 1.0
+        self.prudhomme_limit = wrl.prudhomme_limit(c0.axle_load, self.prudhomme_alpha)
+        self.flange_penetration_limit = p['flange_height'] / math.tan(math.radians(p['flange_angle']))
         self._wr_par = np.ascontiguousarray(self.ss.wr['par'])
-        self._wr_extra = np.array([[c.conicity / c.b, math.tan(c.tread_angle)]
+        self._wr_extra = np.array([[c.contact_angle_slope() / c.b, math.tan(c.tread_angle)]
                                    for c in self.contacts])
         names = [f'wheelset{i + 1}' for i in range(len(self.contacts))]
         self.wheel_force_labels = tuple(f'{n}_{side}_{q}' for n in names for side in ('left', 'right')
@@ -448,6 +480,83 @@ class TrainPlant(PlantModel):
         return {'Y': Y, 'Q': Q, 'YQ': YQ, 'H': Y[..., 0] - Y[..., 1], 'unloaded': int(np.sum(Q < q_min)),
                 'y': Z[..., 2], 'nadal': self.nadal_limit, 'prudhomme': self.prudhomme_limit}
 
+    # -- derailment: a result, not a ratio --------------------------------------------------
+    def _window(self, dt):
+        return max(1, int(round(DERAILMENT_WINDOW_M / (self.speed * dt))))
+
+    def derailment(self, t, wheel, dt=None):
+        """Derailment flags of a run (creep model) from :meth:`wheel_rail` at samples t.
+
+        A wheelset is derailed once its flange penetration (lateral displacement beyond the
+        flange clearance, into the lateral flange spring that stands for the rail's give)
+        passes ``flange_penetration_limit`` = flange_height / tan(flange_angle) (the lateral
+        travel that takes a wheel from flange root to flange tip against a rigid rail), or
+        once a wheel's Y/Q over the trailing 2 m of track (quotient of the running means of Y
+        and Q) passes Nadal's limit. Every sample from the first such one on is marked.
+        Returns dict: ``derailed`` (N,) bool, ``time_s`` (first, or None), ``cause``,
+        ``wheelset``, ``max_flange_penetration_m``, ``max_y_over_q_2m``, the limits.
+        """
+        t = np.asarray(t, float)
+        dt = self.default_dt if dt is None else dt
+        n = self._window(dt)
+        pen = np.maximum(np.abs(wheel['y']) - self.vp['flange_clearance'], 0.0)          # (N, 4)
+        Y, Q = wheel['Y'], wheel['Q']
+        cY = np.cumsum(np.concatenate([np.zeros((1,) + Y.shape[1:]), Y]), axis=0)
+        cQ = np.cumsum(np.concatenate([np.zeros((1,) + Q.shape[1:]), Q]), axis=0)
+        hi = np.arange(1, len(t) + 1)
+        lo = np.maximum(hi - n, 0)
+        yq = (cY[hi] - cY[lo]) / np.maximum(cQ[hi] - cQ[lo], 0.01 * 0.5 * self.axle_load * (hi - lo)[:, None, None])
+        return self._derailment_result(t, pen, yq)
+
+    def _derailment_result(self, t, pen, yq):
+        by_pen = pen.max(axis=1) > self.flange_penetration_limit
+        by_yq = yq.reshape(len(t), -1).max(axis=1) > self.nadal_limit
+        hit = by_pen | by_yq
+        derailed = np.maximum.accumulate(hit) if hit.size else hit
+        out = {'derailed': derailed, 'time_s': None, 'cause': None, 'wheelset': None,
+               'max_flange_penetration_m': float(pen.max()) if pen.size else 0.0,
+               'max_y_over_q_2m': float(yq.max()) if yq.size else 0.0,
+               'flange_penetration_limit_m': self.flange_penetration_limit, 'nadal_limit': self.nadal_limit,
+               'window_m': DERAILMENT_WINDOW_M}
+        if hit.any():
+            k = int(np.argmax(hit))
+            out['time_s'] = float(t[k])
+            out['cause'] = 'flange penetration' if by_pen[k] else 'Y/Q (2 m) over Nadal'
+            w = pen[k] if by_pen[k] else yq[k].max(axis=-1)
+            out['wheelset'] = int(np.argmax(w)) + 1
+        return out
+
+    def _monitor_step(self, t, x, t1, xs):
+        """The step path's twin of :meth:`derailment`: trailing 2 m sums of Y and Q, the
+        latch. A run (a step from t = 0, or one that does not follow the last) restarts it."""
+        m = self._mon
+        dt = t1 - t
+        if m is None or abs(t1 - dt - m['t']) > 1e-9 * max(1.0, t1):
+            n = self._window(dt)
+            m = self._mon = {'t': 0.0, 'n': n, 'buf': np.zeros((n, 4, 2, 2)), 'k': 0, 'sum': np.zeros((4, 2, 2)),
+                             'derailed': False, 'time_s': None, 'cause': None, 'wheelset': None,
+                             'max_pen': 0.0, 'max_yq': 0.0}
+            self._monitor_sample(m, t, x)      # the run's first sample (the batch path has it too)
+        self._monitor_sample(m, t1, xs)
+
+    def _monitor_sample(self, m, t, xs):
+        r = self.wheel_rail(np.array([t]), xs[None])
+        yq_now = np.stack([r['Y'][0], r['Q'][0]], axis=-1)            # (4, 2, 2)
+        i = m['k'] % m['n']
+        m['sum'] += yq_now - m['buf'][i]
+        m['buf'][i] = yq_now
+        m['k'] += 1
+        cnt = min(m['k'], m['n'])
+        yq = m['sum'][..., 0] / np.maximum(m['sum'][..., 1], 0.01 * 0.5 * self.axle_load * cnt)
+        pen = np.maximum(np.abs(r['y'][0]) - self.vp['flange_clearance'], 0.0)
+        m['t'] = t
+        m['max_pen'] = max(m['max_pen'], float(pen.max()))
+        m['max_yq'] = max(m['max_yq'], float(yq.max()))
+        if not m['derailed']:
+            res = self._derailment_result(np.array([t]), pen[None], yq[None])
+            if res['time_s'] is not None:
+                m.update(derailed=True, time_s=res['time_s'], cause=res['cause'], wheelset=res['wheelset'])
+
     def _output_matrices(self):
         n = self.n
         ss = self.ss
@@ -471,6 +580,14 @@ class TrainPlant(PlantModel):
             on_body = np.flatnonzero(np.max(np.abs(J @ ss.Bf[n:]), axis=0) > 0)
             self._acc_friction = (np.ascontiguousarray(ss.Gf[on_body]), ss.F0[on_body], ss.v_eps,
                                   np.ascontiguousarray((J @ ss.Bf[n:])[:, on_body]))
+        # stick-slip elements acting on the car body (creep freight: centre plate, side
+        # bearers): their force -k (g q - s) is linear in [x, sliders]
+        self.C_slider = np.zeros((9, self.nss))
+        if self.nss:
+            Js = J @ ss.Bs[n:]                                       # (9, nss) per unit force
+            if np.max(np.abs(Js)) > 0:
+                self.C_acc = self.C_acc - Js @ (ss.Kss[:, None] * ss.Gs)
+                self.C_slider = Js * ss.Kss[None, :]
         i_roll = body.offset + body.dofs.index('roll')
         i_pitch = body.offset + body.dofs.index('pitch')
         self._i_roll, self._i_pitch = i_roll, i_pitch
@@ -489,7 +606,7 @@ class TrainPlant(PlantModel):
 
     def _disc_for(self, dt):
         d = self._disc
-        if abs(d.dt - dt) > 1e-12:
+        if d is None or abs(d.dt - dt) > 1e-12:
             self.check_dt(dt)
             d = self._disc = self.ss.discretise(dt)
         return d
@@ -516,7 +633,7 @@ class TrainPlant(PlantModel):
 
     # -- PlantModel --------------------------------------------------------------------
     def initial_state(self) -> np.ndarray:
-        return np.zeros(2 * self.n + self.nu)
+        return np.zeros(self.nxm + self.nu)
 
     def step(self, t, x, u, dt):
         d = self._disc_for(dt)
@@ -528,7 +645,9 @@ class TrainPlant(PlantModel):
         t1 = (int(round(t * 1e9)) + int(round(dt * 1e9))) * 1e-9   # = t_of(k + 1)
         w1 = self._excite(t1)
         self._wcache = (t1, w1)
-        xs = advance(d, np.ascontiguousarray(x[:2 * self.n]), w0, w1, u)
+        xs = advance(d, np.ascontiguousarray(x[:self.nxm]), w0, w1, u)
+        if self.creep:
+            self._monitor_step(t, x[:self.nxm], t1, xs)
         return np.concatenate([xs, u])
 
     def joint_efforts(self, t, x, u):
@@ -542,8 +661,10 @@ class TrainPlant(PlantModel):
         """(..., 3, 3) floor accelerations [point (front, centre, rear), axis (x, y, z)]."""
         X = np.asarray(X, dtype=float)
         a = X[..., :2 * self.n] @ self.C_acc.T
+        if self.nss:
+            a = a + X[..., 2 * self.n:self.nxm] @ self.C_slider.T
         if self.nu:
-            a = a + X[..., 2 * self.n:] @ self.D_acc.T
+            a = a + X[..., self.nxm:] @ self.D_acc.T
         if self._acc_friction is not None:
             Gf, F0, v_eps, Jf = self._acc_friction
             f = -F0 * np.tanh((X[..., :2 * self.n] @ Gf.T) / v_eps)
@@ -575,8 +696,20 @@ class TrainPlant(PlantModel):
     def diagnostics(self, t, x):
         s = float(self.speed * t)
         w = self.excitation(t)
-        return {'track_position': s, 'profile_front': float(w[0]), 'alignment_front': float(w[1]),
-                'crosslevel_front': float(w[2])}
+        out = {'track_position': s, 'profile_front': float(w[0]), 'alignment_front': float(w[1]),
+               'crosslevel_front': float(w[2])}
+        if self.creep:
+            m = self._mon or {}
+            # 'fault:' keys: the plant node raises the status to WARN and logs it (docs/train.md 9.5)
+            out['fault:derailed'] = float(bool(m.get('derailed')))
+            out['derailment_time'] = float(m['time_s']) if m.get('time_s') is not None else -1.0
+            out['derailed_wheelset'] = float(m.get('wheelset') or 0)
+            out['derailment_by_flange_penetration'] = float(m.get('cause') == 'flange penetration')
+            out['max_flange_penetration'] = float(m.get('max_pen', 0.0))
+            out['flange_penetration_limit'] = self.flange_penetration_limit
+            out['max_y_over_q_2m'] = float(m.get('max_yq', 0.0))
+            out['nadal_limit'] = self.nadal_limit
+        return out
 
     def marker_note(self) -> str:
         return f'suspension deflections magnified {self.params["marker_exaggeration"]:g}x (marker_exaggeration)'
@@ -637,12 +770,13 @@ class TrainPlant(PlantModel):
         assert t_of(n_steps, dt_ns) == t[-1]
         W = self.excitation(t)
         U = np.zeros((n_steps + 1, self.nu)) if u is None else np.broadcast_to(np.asarray(u, float), (n_steps + 1, self.nu))
-        x0 = np.zeros(2 * self.n) if x0 is None else np.asarray(x0, float)[:2 * self.n]
+        x0 = np.zeros(self.nxm) if x0 is None else np.asarray(x0, float)[:self.nxm]
         X = run_block(d, x0, W, U)
         Xf = np.hstack([X, np.vstack([np.zeros((1, self.nu)), U[:-1]])]) if self.nu else X
         out = {'t': t, 'x': Xf, 'acc': self.accelerations(Xf)}
         if self.creep:
             out['wheel'] = self.wheel_rail(t, Xf)
+            out['derailment'] = self.derailment(t, out['wheel'], dt_s)
         return out
 
     def natural_frequencies(self):
@@ -652,22 +786,28 @@ class TrainPlant(PlantModel):
         f, _ = self.ss.modes()
         return f
 
-    def linear_modes(self, friction='locked'):
+    def linear_modes(self, friction='stuck'):
         """Eigenvalues of the linear model (creep: Kalker linear, flange open): (damping ratio,
         frequency [Hz], eigenvalue) of every oscillatory mode, least damped first.
 
-        Dry friction (freight wedges, centre plate) has no linearisation of its own; two
-        bounds: ``friction='locked'``: every friction element sticks, as a stiff contact
-        spring (the axle-box contact stiffness of Table 4, 1e8 N/m, parameter
-        ``freight.axlebox_stiffness``); ``'sliding'``: they slip and carry nothing;
-        ``'tangent'``: the tangent of the smoothed law at rest, a damper F0 / v_eps.
+        ``friction='stuck'`` (alias ``'locked'``): every stick-slip element (creep freight:
+        wedges, centre plate, side bearers) sticks at its stick stiffness: the linearisation
+        of the model at rest, valid while no element reaches its slip limit; smoothed-Coulomb
+        elements (track-following freight) as a stiff contact spring (the axle-box contact
+        stiffness of Table 4, ``freight.axlebox_stiffness``). ``'sliding'``: friction-free,
+        no element carries anything (not a critical speed of the vehicle: the wheelsets are
+        then restrained by the spring nests' shear only, docs/train.md 9.8). ``'tangent'``:
+        the smoothed law's tangent at rest, a damper F0 / v_eps.
         """
-        if friction not in ('locked', 'sliding', 'tangent'):
-            raise ParameterError('friction', f"must be 'locked', 'sliding' or 'tangent' (got {friction!r})")
+        if friction not in ('stuck', 'locked', 'sliding', 'tangent'):
+            raise ParameterError('friction', f"must be 'stuck', 'locked', 'sliding' or 'tangent' (got {friction!r})")
         ss = self.ss
+        n = self.n
         A = ss.A.copy()
+        if friction in ('stuck', 'locked') and ss.nss:
+            g = ss.Gs[:, :n]
+            A[n:, :n] -= ss.Minv @ (g.T @ (ss.Kss[:, None] * g))
         if len(ss.F0) and friction != 'sliding':
-            n = self.n
             if friction == 'tangent':
                 A += ss.Bf @ np.diag(-ss.F0 / ss.v_eps) @ ss.Gf
             else:

@@ -16,7 +16,20 @@ Force elements act along one world axis between two points:
   ``h . w(t)`` (w = the track-irregularity inputs), giving M q'' + C q' + K q =
   B0 w + B1 w' + Bu u + Bf f;
 * ``actuator``: a force pair (input u, e.g. an active secondary suspension);
-* ``friction``: smoothed Coulomb ``f = -F0 tanh(v_rel / v_eps)`` (friction wedges);
+* ``friction``: smoothed Coulomb ``f = -F0 tanh(v_rel / v_eps)`` (the friction wedges of
+  the track-following freight model);
+* ``stick_slip``: a stiffness k in series with a Coulomb slider of limit F (a Jenkins
+  element: the friction wedges, centre plate and side bearers of the creep freight model).
+  Its slider position s is a state (after q, q' in the state vector): the element force is
+  -k (g q - s) while it sticks (|k (g q - s)| < F) and -F sign(g q - s) while it slides.
+  The whole element is in the nonlinear part: while it slides the force F is held (the
+  exact Coulomb force), while it sticks the force held over a sub-step is the spring at
+  the mean of the start and end displacements (-k ((z0 + z_end)/2 - s), the trapezoidal
+  rule: a stuck element is a spring without numerical damping or growth at any k h^2/m;
+  keeping k in the exact linear part instead lets the held slip correction pump energy,
+  (k h^2 / 2m) per sub-step). After every sub-step the slider is return-mapped: if
+  |k (g q - s)| > F then s = g q - sign F / k (the element never carries more than F at a
+  sample). ``linear_modes``-type analyses add k g g^T to K (all elements stuck);
 * ``wheelrail``: the wheel-rail contact of a wheelset with lateral and yaw freedom
   (:mod:`admt_ros.models.wheelrail`): Kalker's linear creep forces at the running speed,
   the gravitational stiffness, the load-change term of the tread contact angle and the
@@ -87,7 +100,7 @@ class Element:
     k: float = 0.0
     c: float = 0.0
     h: np.ndarray | None = None
-    f0: float = 0.0
+    f0: float = 0.0          # friction: F0; stick_slip: the slip limit F
     wr: 'WheelRailContact | None' = None
 
 
@@ -111,7 +124,13 @@ class WheelRailContact:
     h_align: np.ndarray | None = None    # w -> alignment y_t at this wheelset
     h_cross: np.ndarray | None = None    # w -> cross-level at this wheelset
     rails: tuple = ()            # the vertical rail Elements (left, right): dynamic wheel loads
-    gravity: bool = True         # gravitational stiffness W lambda / b
+    gravity: bool = True         # gravitational stiffness W epsilon / b
+    epsilon: float | None = None  # contact-angle parameter (delta_l - delta_r = 2 eps y / b); None: = conicity
+
+    def contact_angle_slope(self) -> float:
+        """Wickens' contact-angle parameter epsilon (the conicity when not given: coned
+        wheels on knife-edge rails, where the wheelset's roll lambda y / b tilts the normals)."""
+        return self.conicity if self.epsilon is None else float(self.epsilon)
 
 
 class LinearMBS:
@@ -171,6 +190,18 @@ class LinearMBS:
     def friction(self, a, pa, b, pb, axis, f0, label=''):
         self.elements.append(Element('friction', label, (a, pa, b, pb, axis), f0=float(f0)))
 
+    def stick_slip(self, a, pa, b, pb, axis, k, f0, label=''):
+        """Stiffness k [N/m] in series with a Coulomb slider of limit f0 [N] along ``axis``."""
+        if not (k > 0 and f0 >= 0):
+            raise ValueError(f'{label or "stick_slip"}: needs k > 0 and a slip limit >= 0 (got k={k!r}, F={f0!r})')
+        self.elements.append(Element('stick_slip', label, (a, pa, b, pb, axis), float(k), f0=float(f0)))
+
+    def stick_slip_arrays(self):
+        """Rows g (n_ss, n), stiffnesses k and slip limits F of the stick-slip elements."""
+        els = [e for e in self.elements if e.kind == 'stick_slip']
+        G = np.array([self.row(e) for e in els]) if els else np.zeros((0, self.n))
+        return G, np.array([e.k for e in els], float), np.array([e.f0 for e in els], float), [e.label for e in els]
+
     def wheelrail(self, ws, x, contact: WheelRailContact, label=''):
         """Wheel-rail contact of wheelset ``ws`` (a body with y and yaw) at track position x."""
         if 'y' not in ws.dofs or 'yaw' not in ws.dofs:
@@ -206,8 +237,8 @@ class LinearMBS:
         # F_y (both wheels) = -2 f22 (gy q'/V - psi)
         C += 2.0 * c.f22 / V * np.outer(gy, gy)
         K += -2.0 * c.f22 * np.outer(gy, gpsi)
-        if c.gravity:                       # -W lam / b (gy q - ha w): coned wheels, knife-edge rails
-            kg = W * lam / b
+        if c.gravity:                       # -W eps / b (gy q - ha w); eps = lam: coned wheels, knife-edge rails
+            kg = W * c.contact_angle_slope() / b
             K += kg * np.outer(gy, gy)
             B0 += kg * np.outer(gy, ha)
         B0 += -W / (2.0 * b) * np.outer(gy, hc)      # weight on the canted rails
@@ -327,6 +358,8 @@ class Discrete:
     Hq0: np.ndarray | None = None
     Hq1: np.ndarray | None = None
     par: np.ndarray | None = None
+    Kss: np.ndarray | None = None     # stick-slip stiffnesses and slip limits (their sliders are states)
+    Fss: np.ndarray | None = None
 
 
 class StateSpace:
@@ -358,6 +391,11 @@ class StateSpace:
         self.wr = mbs.wheelrail_system()
         if self.wr is not None:
             self.Bn = lift(self.wr['Bn'])
+        Gs, self.Kss, self.Fss, self.ss_labels = mbs.stick_slip_arrays()
+        self.nss = len(self.Kss)
+        self.Bs = lift(Gs.T)                                       # correction force along g
+        self.Gs = np.hstack([Gs, np.zeros((self.nss, n))])        # relative displacement g q
+        self.nx = 2 * n + self.nss                                 # state: [q, q', sliders]
         # smallest reduced mass seen by each friction element: 1 / (g M^-1 g)
         self.friction_mred = np.array([1.0 / (g @ Minv @ g) for g in Gf]) if len(Gf) else np.zeros(0)
         self._cache: dict = {}
@@ -366,7 +404,7 @@ class StateSpace:
         """Sub-steps per control period: 1 for a linear model, else h <= FRICTION_H
         (friction) and h <= WHEELRAIL_H (wheel-rail contacts)."""
         hmax = math.inf
-        if len(self.F0):
+        if len(self.F0) or self.nss:
             hmax = FRICTION_H
         if self.wr is not None:
             hmax = min(hmax, WHEELRAIL_H)
@@ -385,7 +423,7 @@ class StateSpace:
         return d
 
     def _content_key(self, dt: float):
-        arrays = [self.A, self.B0, self.B1, self.Bu, self.Bf, self.Gf, self.F0]
+        arrays = [self.A, self.B0, self.B1, self.Bu, self.Bf, self.Gf, self.F0, self.Bs, self.Gs, self.Kss, self.Fss]
         extra = []
         if self.wr is not None:
             arrays.append(self.Bn)
@@ -418,7 +456,7 @@ class StateSpace:
                      Pf=Pf, S=np.ascontiguousarray(self.Gf @ Pf), Gf=np.ascontiguousarray(self.Gf),
                      F0=np.ascontiguousarray(self.F0), v_eps=self.v_eps,
                      info={'h': h, 'spectral_radius': float(np.max(np.abs(np.linalg.eigvals(Phi))))})
-        if self.wr is not None or len(self.F0):
+        if self.wr is not None or len(self.F0) or self.nss:
             # nonlinear elements (friction, wheel-rail contacts): one kernel, _nl_period.
             # NB: the contacts' parameters (mu, creep law, clearance...) are only here, not in
             # A: a cache of Discrete objects must key on Bn and self.wr's arrays too (test:
@@ -428,9 +466,10 @@ class StateSpace:
                                  Gq=np.zeros((0, N2)), Hq0=np.zeros((0, nw)), Hq1=np.zeros((0, nw)),
                                  par=np.zeros((0, 8)))
             Bn = self.Bn if self.wr is not None else np.zeros((N2, 0))
-            Pall = np.ascontiguousarray(np.hstack([Pf, G0 @ Bn]))
-            Gi = np.ascontiguousarray(np.vstack([self.Gf, wr['Gi']]))
-            zw = np.zeros((len(self.F0), nw))
+            Pall = np.ascontiguousarray(np.hstack([Pf, G0 @ self.Bs, G0 @ Bn]))
+            Gi = np.ascontiguousarray(np.vstack([self.Gf, self.Gs, wr['Gi']]))
+            zw = np.zeros((len(self.F0) + self.nss, nw))
+            d.Kss, d.Fss = np.ascontiguousarray(self.Kss), np.ascontiguousarray(self.Fss)
             d.Pall, d.Gi, d.Si = Pall, Gi, np.ascontiguousarray(Gi @ Pall)
             d.Hi0 = np.ascontiguousarray(np.vstack([zw, wr['Hi0']]))
             d.Hi1 = np.ascontiguousarray(np.vstack([zw, wr['Hi1']]))
@@ -449,6 +488,13 @@ class StateSpace:
         dQ = X @ wr['Gq'].T + W @ wr['Hq0'].T + Wdot @ wr['Hq1'].T
         nc = len(wr['contacts'])
         return Z.reshape(Z.shape[:-1] + (nc, 4)), dQ.reshape(dQ.shape[:-1] + (nc, 2))
+
+    def stick_slip_forces(self, X):
+        """Force of every stick-slip element k (g q - s) at states X (..., nx): the force the
+        element exerts on its body a along +axis (on b: minus it); |f| <= F at every sample."""
+        X = np.asarray(X, float)
+        n2 = 2 * self.n
+        return (X[..., :n2] @ self.Gs.T - X[..., n2:n2 + self.nss]) * self.Kss
 
     def state_matrix(self):
         """The continuous linear state matrix A (creep linearised, flange open)."""
@@ -490,7 +536,7 @@ def _run_block_linear(x0, W, U, Phi, P0, P1, Pu):
 def _nl_work(nx, nw, nF, nwr):
     return (np.empty(nx), np.empty(nw), np.empty(nw), np.empty(nw), np.empty(nF), np.empty(nF), np.empty(nF),
             np.zeros((nF, 4)), np.empty(2 * nwr), np.empty(4), np.empty((4, 4)), np.empty(6), np.empty((nF, nF)),
-            np.empty(nF))
+            np.empty(nF), np.zeros(nF))
 
 
 @njit(cache=True)
@@ -506,24 +552,32 @@ def _channels_into(G, H0, H1, x, w, wd, out):
 
 
 @njit(cache=True)
-def _nl_period(xc, w0, w1, u, dt, Phi, P0, P1, Pu, Pall, Si, Gi, Hi0, Hi1, Gq, Hq0, Hq1, F0, v_eps, par, n_sub,
-               xn, wa, wb, wd, z0, zp, f, Jb, dq, fo, Jc, wheel, A, r):
-    """One control period with friction elements and wheel-rail contacts (in place on xc).
+def _nl_period(xc, w0, w1, u, dt, Phi, P0, P1, Pu, Pall, Si, Gi, Hi0, Hi1, Gq, Hq0, Hq1, F0, v_eps, Kss, Fss, par,
+               n_sub, xn, wa, wb, wd, z0, zp, f, Jb, dq, fo, Jc, wheel, A, r, mode):
+    """One control period with friction and stick-slip elements and wheel-rail contacts (in
+    place on xc = [q, q', sliders]).
 
-    Per sub-step: channels z0 (friction relative velocities; creepages, lateral
-    displacement and rate of every contact) and the dynamic wheel loads at the start; the
-    forces f(z0) (friction; creep-saturation and flange corrections) held over the
-    sub-step with the exact linear propagation; then linearly implicit: f_new = f + J
-    (z_end - z0), z_end = z_pred + Si df, i.e. (I - J Si) df = J (z_pred - z0). J is
-    block diagonal (1 x 1 per friction element, 4 x 4 per contact; the loads are held):
-    Jb[m] holds row m of its block, starting at column blk0(m).
+    Per sub-step: channels z0 (friction relative velocities; stick-slip relative
+    displacements; creepages, lateral displacement and rate of every contact) and the
+    dynamic wheel loads at the start; the forces f(z0) (friction; stick-slip corrections;
+    creep-saturation and flange corrections) held over the sub-step with the exact linear
+    propagation; then linearly implicit: f_new = f + J (z_end - z0), z_end = z_pred + Si df,
+    i.e. (I - J Si) df = J (z_pred - z0). J is block diagonal (1 x 1 per friction and
+    stick-slip element, 4 x 4 per contact; the loads are held): Jb[m] holds row m of its
+    block, starting at column blk0(m). A stuck stick-slip element whose force at the end of
+    the sub-step would pass its limit slides over that sub-step (the sub-step is redone with
+    it at -F sign; up to 3 times). Last, the return mapping of the sliders.
     """
-    nx = xc.shape[0]
+    nx = Phi.shape[0]
+    nh = nx // 2
     nw = w0.shape[0]
     nu = u.shape[0]
     nfr = F0.shape[0]
+    nss = Kss.shape[0]
+    n1 = nfr + nss                       # 1 x 1 blocks
     nwr = par.shape[0]
-    nF = nfr + 4 * nwr
+    nF = n1 + 4 * nwr
+    x = xc[:nx]
     for j in range(nw):
         wd[j] = (w1[j] - w0[j]) / dt
     for s in range(n_sub):
@@ -532,81 +586,126 @@ def _nl_period(xc, w0, w1, u, dt, Phi, P0, P1, Pu, Pall, Si, Gi, Hi0, Hi1, Gq, H
         for j in range(nw):
             wa[j] = w0[j] + (w1[j] - w0[j]) * a0
             wb[j] = w0[j] + (w1[j] - w0[j]) * a1
-        _channels_into(Gi, Hi0, Hi1, xc, wa, wd, z0)
-        _channels_into(Gq, Hq0, Hq1, xc, wa, wd, dq)
+        _channels_into(Gi, Hi0, Hi1, x, wa, wd, z0)
+        _channels_into(Gq, Hq0, Hq1, x, wa, wd, dq)
         for m in range(nfr):
             th = np.tanh(z0[m] / v_eps)
             f[m] = -F0[m] * th
             Jb[m, 0] = -F0[m] / v_eps * (1.0 - th * th)
         for c in range(nwr):
-            o = nfr + 4 * c
+            o = n1 + 4 * c
             contact_forces(z0[o], z0[o + 1], z0[o + 2], z0[o + 3], dq[2 * c], dq[2 * c + 1], par[c], fo, Jc, wheel)
             for i in range(4):
                 f[o + i] = fo[i]
                 for l in range(4):
                     Jb[o + i, l] = Jc[i, l]
-        for i in range(nx):
-            acc = 0.0
-            for j in range(nx):
-                acc += Phi[i, j] * xc[j]
-            for j in range(nw):
-                acc += P0[i, j] * wa[j] + P1[i, j] * (wb[j] - wa[j])
-            for j in range(nu):
-                acc += Pu[i, j] * u[j]
-            for m in range(nF):
-                acc += Pall[i, m] * f[m]
-            xn[i] = acc
-        if nF > 0:
-            _channels_into(Gi, Hi0, Hi1, xn, wb, wd, zp)
-            for m in range(nF):
-                zp[m] -= z0[m]
-            for m in range(nF):
-                if m < nfr:
-                    b0, bn = m, 1
-                else:
-                    b0, bn = nfr + 4 * ((m - nfr) // 4), 4
-                acc = 0.0
-                for l in range(bn):
-                    acc += Jb[m, l] * zp[b0 + l]
-                r[m] = acc
-                for l in range(nF):
-                    acc2 = 0.0
-                    for k in range(bn):
-                        acc2 += Jb[m, k] * Si[b0 + k, l]
-                    A[m, l] = -acc2
-                A[m, m] += 1.0
-            df = np.linalg.solve(A, r)
+        for j in range(nss):
+            mode[j] = 0.0                 # 0: stuck or sliding from the state; +-1: forced to slide
+        for it in range(4):
+            for j in range(nss):
+                m = nfr + j
+                k = Kss[j]
+                d = z0[m] - xc[nx + j]
+                v = 0.0                   # relative velocity g q'
+                for i in range(nh):
+                    v += Gi[m, i] * x[nh + i]
+                if mode[j] != 0.0:        # the stuck trial of this sub-step passed the limit
+                    f[m] = -Fss[j] * mode[j]
+                    Jb[m, 0] = 0.0
+                elif k * abs(d) >= Fss[j] * (1.0 - 1e-9) and v * d >= 0.0:    # sliding: the Coulomb force
+                    f[m] = -Fss[j] if d > 0.0 else Fss[j]
+                    Jb[m, 0] = 0.0
+                else:                     # stuck: -k (z - s) at the sub-step's mean z (trapezoidal)
+                    f[m] = -k * d
+                    Jb[m, 0] = -0.5 * k
             for i in range(nx):
                 acc = 0.0
+                for j in range(nx):
+                    acc += Phi[i, j] * x[j]
+                for j in range(nw):
+                    acc += P0[i, j] * wa[j] + P1[i, j] * (wb[j] - wa[j])
+                for j in range(nu):
+                    acc += Pu[i, j] * u[j]
                 for m in range(nF):
-                    acc += Pall[i, m] * df[m]
-                xn[i] += acc
+                    acc += Pall[i, m] * f[m]
+                xn[i] = acc
+            if nF > 0:
+                _channels_into(Gi, Hi0, Hi1, xn, wb, wd, zp)
+                for m in range(nF):
+                    zp[m] -= z0[m]
+                for m in range(nF):
+                    if m < n1:
+                        b0, bn = m, 1
+                    else:
+                        b0, bn = n1 + 4 * ((m - n1) // 4), 4
+                    acc = 0.0
+                    for l in range(bn):
+                        acc += Jb[m, l] * zp[b0 + l]
+                    r[m] = acc
+                    for l in range(nF):
+                        acc2 = 0.0
+                        for k2 in range(bn):
+                            acc2 += Jb[m, k2] * Si[b0 + k2, l]
+                        A[m, l] = -acc2
+                    A[m, m] += 1.0
+                df = np.linalg.solve(A, r)
+                for i in range(nx):
+                    acc = 0.0
+                    for m in range(nF):
+                        acc += Pall[i, m] * df[m]
+                    xn[i] += acc
+            again = False                 # a stuck element whose end force passes F slides in this sub-step
+            for j in range(nss):
+                m = nfr + j
+                if Jb[m, 0] != 0.0:
+                    z = 0.0
+                    for i in range(nh):
+                        z += Gi[m, i] * xn[i]
+                    fe = Kss[j] * (z - xc[nx + j])
+                    if abs(fe) > Fss[j] * (1.0 + 1e-9):
+                        mode[j] = 1.0 if fe > 0.0 else -1.0
+                        again = True
+            if not again:
+                break
         for i in range(nx):
-            xc[i] = xn[i]
+            x[i] = xn[i]
+        for j in range(nss):              # return mapping of the sliders
+            m = nfr + j
+            z = 0.0
+            for i in range(nh):
+                z += Gi[m, i] * x[i]
+            d = z - xc[nx + j]
+            lim = Fss[j] / Kss[j]
+            if d > lim:
+                xc[nx + j] = z - lim
+            elif d < -lim:
+                xc[nx + j] = z + lim
 
 
 @njit(cache=True)
-def _advance_nl(x, w0, w1, u, dt, Phi, P0, P1, Pu, Pall, Si, Gi, Hi0, Hi1, Gq, Hq0, Hq1, F0, v_eps, par, n_sub):
+def _advance_nl(x, w0, w1, u, dt, Phi, P0, P1, Pu, Pall, Si, Gi, Hi0, Hi1, Gq, Hq0, Hq1, F0, v_eps, Kss, Fss, par,
+                n_sub):
     """One control period (the step path): see ``_nl_period``."""
-    nF = F0.shape[0] + 4 * par.shape[0]
-    xn, wa, wb, wd, z0, zp, f, Jb, dq, fo, Jc, wheel, A, r = _nl_work(x.shape[0], w0.shape[0], nF, par.shape[0])
+    nF = F0.shape[0] + Kss.shape[0] + 4 * par.shape[0]
+    xn, wa, wb, wd, z0, zp, f, Jb, dq, fo, Jc, wheel, A, r, mode = _nl_work(Phi.shape[0], w0.shape[0], nF, par.shape[0])
     xc = x.copy()
-    _nl_period(xc, w0, w1, u, dt, Phi, P0, P1, Pu, Pall, Si, Gi, Hi0, Hi1, Gq, Hq0, Hq1, F0, v_eps, par, n_sub,
-               xn, wa, wb, wd, z0, zp, f, Jb, dq, fo, Jc, wheel, A, r)
+    _nl_period(xc, w0, w1, u, dt, Phi, P0, P1, Pu, Pall, Si, Gi, Hi0, Hi1, Gq, Hq0, Hq1, F0, v_eps, Kss, Fss, par,
+               n_sub, xn, wa, wb, wd, z0, zp, f, Jb, dq, fo, Jc, wheel, A, r, mode)
     return xc
 
 
 @njit(cache=True)
-def _run_block_nl(x0, W, U, dt, Phi, P0, P1, Pu, Pall, Si, Gi, Hi0, Hi1, Gq, Hq0, Hq1, F0, v_eps, par, n_sub):
+def _run_block_nl(x0, W, U, dt, Phi, P0, P1, Pu, Pall, Si, Gi, Hi0, Hi1, Gq, Hq0, Hq1, F0, v_eps, Kss, Fss, par,
+                  n_sub):
     N = W.shape[0]
     X = np.empty((N, x0.shape[0]))
     X[0] = x0
-    nF = F0.shape[0] + 4 * par.shape[0]
-    xn, wa, wb, wd, z0, zp, f, Jb, dq, fo, Jc, wheel, A, r = _nl_work(x0.shape[0], W.shape[1], nF, par.shape[0])
+    nF = F0.shape[0] + Kss.shape[0] + 4 * par.shape[0]
+    xn, wa, wb, wd, z0, zp, f, Jb, dq, fo, Jc, wheel, A, r, mode = _nl_work(Phi.shape[0], W.shape[1], nF, par.shape[0])
     xc = x0.copy()
     for k in range(N - 1):
         _nl_period(xc, W[k], W[k + 1], U[k], dt, Phi, P0, P1, Pu, Pall, Si, Gi, Hi0, Hi1, Gq, Hq0, Hq1, F0, v_eps,
-                   par, n_sub, xn, wa, wb, wd, z0, zp, f, Jb, dq, fo, Jc, wheel, A, r)
+                   Kss, Fss, par, n_sub, xn, wa, wb, wd, z0, zp, f, Jb, dq, fo, Jc, wheel, A, r, mode)
         X[k + 1] = xc
         if not np.isfinite(xc[0]):
             return X[:k + 2]
@@ -638,7 +737,7 @@ def excite_one(data, ds, lead_in, speed, t, delays):
 
 
 def advance(d: Discrete, x, w0, w1, u):
-    """One control period from state x (the step path).
+    """One control period from state x = [q, q', sliders] (the step path).
 
     Friction-free models: one BLAS mat-vec with [Phi | P0 | P1 | Pu] (numba's per-call
     dispatch of 14 arrays costs more than the arithmetic here); otherwise the compiled
@@ -648,20 +747,20 @@ def advance(d: Discrete, x, w0, w1, u):
         xn = d.M_lin @ np.concatenate((x, w0, w1 - w0, u))
     else:
         xn = _advance_nl(x, w0, w1, u, d.dt, d.Phi, d.P0, d.P1, d.Pu, d.Pall, d.Si, d.Gi, d.Hi0, d.Hi1,
-                         d.Gq, d.Hq0, d.Hq1, d.F0, d.v_eps, d.par, d.n_sub)
+                         d.Gq, d.Hq0, d.Hq1, d.F0, d.v_eps, d.Kss, d.Fss, d.par, d.n_sub)
     if not math.isfinite(float(xn.sum())):
         raise ModelError('train state became non-finite')
     return xn
 
 
 def run_block(d: Discrete, x0, W, U):
-    """States at every sample for inputs W (N, nw) and held inputs U (N, nu)."""
+    """States [q, q', sliders] at every sample for inputs W (N, nw) and held inputs U (N, nu)."""
     x0 = np.ascontiguousarray(x0, dtype=float)
     W = np.ascontiguousarray(W, dtype=float)
     U = np.ascontiguousarray(U, dtype=float)
     if d.Pall is not None:
         X = _run_block_nl(x0, W, U, d.dt, d.Phi, d.P0, d.P1, d.Pu, d.Pall, d.Si, d.Gi, d.Hi0, d.Hi1,
-                          d.Gq, d.Hq0, d.Hq1, d.F0, d.v_eps, d.par, d.n_sub)
+                          d.Gq, d.Hq0, d.Hq1, d.F0, d.v_eps, d.Kss, d.Fss, d.par, d.n_sub)
     else:
         X = _run_block_linear(x0, W, U, d.Phi, d.P0, d.P1, d.Pu)
     if not np.all(np.isfinite(X)):
