@@ -54,6 +54,8 @@ def summarize(s, args, res) -> dict:
         v = res.viewer_stats
         summary['foxglove'] = {k: v.get(k) for k in ('address', 'clients_total', 'forwarded', 'dropped', 'decimated',
                                                      'service_calls')}
+    # the model's own faults ('fault:<name>' in its diagnostics, e.g. the train's derailment)
+    summary['plant_faults'] = {k[6:]: v for k, v in ps.items() if k.startswith('fault:')}
     if sig.q_ref is not None and n:
         summary['joint_mse'] = [float(v) for v in np.nanmean((sig.q - sig.q_ref) ** 2, axis=0)]
     return summary
@@ -100,6 +102,7 @@ def human_summary(s, summary: dict, sig) -> list[str]:
                                           'foreign_commands_seen')}
     if summary['time_mode'] != 'realtime':
         faults.update(late_steps=summary.get('late_steps'), held_commands=summary.get('held_commands'))
+    faults.update({f'plant {k}': v for k, v in (summary.get('plant_faults') or {}).items()})
     bad = {k: v for k, v in faults.items() if v}
     if bad:
         out.append('faults: ' + ', '.join(f'{k.replace("_", " ")} {v}' for k, v in bad.items()))

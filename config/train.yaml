@@ -37,7 +37,9 @@
     wheel_rail_friction: 0.3   # mu: creep saturation and Nadal limit (dry rail, estimate)
     creep_factor: 1.0   # factor on Kalker's creep coefficients (1: the theory)
     rail_head_radius: 0.3   # m, rail head transverse radius for the Hertz ellipse (UIC60)
-    tread_contact_angle: 0.025   # rad, tread contact angle: rail inclination 1:40
+    tread_contact_angle: 0.025   # rad, contact angle of the centred wheelset: rail inclination 1:40
+    contact_angle_parameter: 0.0   # epsilon of the equivalent profile (delta_l - delta_r = 2 eps y / b); 0: = the conicity (knife-edge rails)
+    flange_height: 0.028   # m, flange height: derailment bound of the flange penetration h / tan(flange_angle)
     flange_angle: 70.0   # deg, flange angle for the Nadal limit
     passenger:
       carbody_mass: 33250.0   # kg, car body mass (Table 3)
@@ -101,8 +103,12 @@
       sideframe_cg_height: 0.48   # m, side frame CoG height
       floor_height: 1.3   # m, wagon floor (IMU) above the rail head
       wheelset_yaw_inertia: 700.0   # kg m^2, wheelset yaw inertia (creep model; estimate)
-      conicity: 0.2   # equivalent conicity (creep model; worn freight profile, estimate)
+      conicity: 0.2   # equivalent conicity (creep model; a worn freight wheel, estimate)
       flange_clearance: 0.009   # m, lateral play to flange contact (creep model; estimate)
       bolster_yaw_inertia: 310.0   # kg m^2, bolster yaw inertia (creep model; estimate)
       wedge_semi_spacing: 0.2   # m, half the fore-aft distance of a set's two wedges (creep model; estimate)
       centre_plate_friction_torque: 13200.0   # N m, centre-plate friction torque against bogie yaw (creep model; estimate)
+      wedge_stick_stiffness: 100000000.0   # N/m, stuck wedge contact, in series with its slider (creep model; reading = Table 4 contact stiffness)
+      centre_plate_stick_stiffness: 2000000.0   # N m/rad, stuck centre plate in yaw (creep model; reading)
+      side_bearer_preload: 0.0   # N, per side bearer (creep model; 18-100: bearers with clearance)
+      side_bearer_friction: 0.3   # side-bearer friction coefficient (creep model; estimate)

@@ -28,7 +28,7 @@ def test_json_keys_and_known_answers(quick):
     vc = doc['critical_speed_m_s']['passenger']
     assert 60.0 < vc < 100.0
     # the coarse root locus brackets it: stable below, unstable above
-    rows = doc['root_locus']['passenger']['locked']
+    rows = doc['root_locus']['passenger']['stuck']
     assert all((r['damping_ratio'] > 0) == (r['speed_m_s'] < vc) for r in rows)
     b = doc['bifurcation']['passenger']
     assert [r['speed_m_s'] for r in b['up']] == [70.0, 90.0]

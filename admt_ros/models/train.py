@@ -753,12 +753,13 @@ class TrainPlant(PlantModel):
         return out
 
     # -- batch fast path ----------------------------------------------------------------
-    def simulate_fast(self, duration: float, dt: float | None = None, u=None, x0=None):
+    def simulate_fast(self, duration: float, dt: float | None = None, u=None, x0=None, t0: float = 0.0):
         """The whole run in one compiled loop (same discretisation and inputs as ``step``).
 
         Returns dict with ``t`` (N,), ``x`` (N, nx), ``acc`` (N, 3, 3) floor accelerations
-        and, for the creep model, ``wheel`` (:meth:`wheel_rail`). ``x0``: start state
-        (default rest).
+        and, for the creep model, ``wheel`` (:meth:`wheel_rail`) and ``derailment``
+        (:meth:`derailment`, over this record). ``x0``: start state (default rest) at time
+        ``t0`` (a record continued from the last state of another is the same run).
         """
         from ..core.sim import dt_to_ns, t_of
         dt_ns = dt_to_ns(self.default_dt if dt is None else dt)
@@ -766,8 +767,9 @@ class TrainPlant(PlantModel):
         dt_s = dt_ns * 1e-9
         d = self._disc_for(dt_s)
         k = np.arange(n_steps + 1)
-        t = (k * dt_ns) * 1e-9
-        assert t_of(n_steps, dt_ns) == t[-1]
+        k0 = int(round(t0 * 1e9 / dt_ns))           # whole steps: t identical to one run from 0
+        t = ((k + k0) * dt_ns) * 1e-9
+        assert t_of(n_steps + k0, dt_ns) == t[-1]
         W = self.excitation(t)
         U = np.zeros((n_steps + 1, self.nu)) if u is None else np.broadcast_to(np.asarray(u, float), (n_steps + 1, self.nu))
         x0 = np.zeros(self.nxm) if x0 is None else np.asarray(x0, float)[:self.nxm]

@@ -35,12 +35,27 @@ LOCUS_SPEEDS = {'passenger': list(np.arange(5.0, 150.0, 5.0)), 'freight': list(n
 BIFURCATION_SPEEDS = {'passenger': list(np.arange(40.0, 125.0, 5.0)), 'freight': list(np.arange(4.0, 52.0, 4.0))}
 CELL_SPEEDS = {'passenger': [20.0, 40.0, 60.0, 80.0, 100.0], 'freight': [5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0]}
 CELL_CLASSES = {'passenger': [4, 5, 6], 'freight': [1, 4, 5, 6]}
+#: the down-sweeps of the sensitivity study: from a flange-contact limit cycle at the first
+#: speed down, each run continuing from the last state, until the cycle has died out
+DOWN_SWEEP_SPEEDS = {'passenger': [110.0, 100.0, 90.0, 85.0, 80.0, 75.0, 70.0, 65.0, 60.0, 55.0, 50.0, 45.0, 40.0],
+                     'freight': [40.0, 36.0, 32.0, 28.0, 25.0, 22.0, 20.0, 18.0, 16.0, 14.0, 12.0, 10.0, 8.0, 6.0, 4.0]}
+DOWN_SWEEP_S = 4.0              # simulated per speed [s] (the first speed: 1.5 x)
+#: the sensitivity study (JSON key ``sensitivity``): parameter -> values, per vehicle
+SENSITIVITY = {'freight': {'freight.wedge_stick_stiffness': [1e6, 1e7, 1e8, 1e9],
+                           'freight.wedge_mu': [0.1, 0.2, 0.3, 0.4],
+                           'freight.conicity': [0.1, 0.2, 0.3]},
+               'passenger': {'passenger.conicity': [0.1, 0.15, 0.3]}}
+BASELINE = {'freight.wedge_stick_stiffness': 1e8, 'freight.wedge_mu': 0.3, 'freight.conicity': 0.2,
+            'passenger.conicity': 0.15}
+#: a Y/Q cell is run in records of this length and stops once the wagon has derailed [s]
+CELL_CHUNK_S = 2.0
 #: the least-damped mode is sought among the modes below this frequency (hunting and body
-#: modes; the locked dry-friction contacts add lightly damped modes at 100-250 Hz)
+#: modes; the stuck friction contacts add lightly damped modes at 100-250 Hz)
 MAX_MODE_HZ = 20.0
 QUICK = dict(locus={'passenger': [20.0, 60.0, 90.0, 130.0], 'freight': [5.0, 15.0, 25.0, 40.0]},
              bifurcation={'passenger': [70.0, 90.0], 'freight': [10.0, 30.0]},
-             cells={'passenger': [40.0], 'freight': [20.0, 40.0]}, classes={'passenger': [5], 'freight': [5]})
+             cells={'passenger': [40.0], 'freight': [20.0, 40.0]}, classes={'passenger': [5], 'freight': [5]},
+             down={'passenger': [100.0, 80.0, 60.0], 'freight': [30.0, 20.0, 10.0]})
 
 
 def add_arguments(p):
@@ -111,7 +126,7 @@ def known_answers():
 
 
 # -- linear stability of the vehicles ----------------------------------------------------------
-def least_damped(vehicle, speed, friction='locked', params=None):
+def least_damped(vehicle, speed, friction='stuck', params=None):
     """(damping ratio, frequency [Hz]) of the least-damped mode below MAX_MODE_HZ."""
     for z, f, _ in _plant(vehicle, speed, **(params or {})).linear_modes(friction):
         if f <= MAX_MODE_HZ:
@@ -119,7 +134,7 @@ def least_damped(vehicle, speed, friction='locked', params=None):
     return math.inf, 0.0
 
 
-def root_locus(vehicle, speeds, friction='locked', params=None):
+def root_locus(vehicle, speeds, friction='stuck', params=None):
     rows = []
     for v in speeds:
         z, f = least_damped(vehicle, v, friction, params)
@@ -127,7 +142,7 @@ def root_locus(vehicle, speeds, friction='locked', params=None):
     return rows
 
 
-def vehicle_critical_speed(vehicle, locus, friction='locked', tol=0.05, params=None):
+def vehicle_critical_speed(vehicle, locus, friction='stuck', tol=0.05, params=None):
     """Bisection between the last stable and the first unstable speed of a root locus."""
     prev = None
     for r in locus:
@@ -148,18 +163,10 @@ def vehicle_critical_speed(vehicle, locus, friction='locked', tol=0.05, params=N
     return {'speed_m_s': None, 'above_m_s': locus[-1]['speed_m_s'] if locus else None}
 
 
-CONICITIES = (0.05, 0.1, 0.2, 0.3)
-
-
-def conicity_sensitivity(vehicle, conicities=CONICITIES, friction='locked'):
-    """Linear critical speed against the equivalent conicity (coarse scan + bisection)."""
-    speeds = list(np.geomspace(2.0, 150.0, 24))
-    out = []
-    for lam in conicities:
-        params = {f'{vehicle}.conicity': lam}
-        loc = root_locus(vehicle, speeds, friction, params)
-        out.append({'conicity': lam, **vehicle_critical_speed(vehicle, loc, friction, tol=0.1, params=params)})
-    return out
+def linear_critical_speed(vehicle, params=None, tol=0.1):
+    """Linear critical speed (every friction element stuck) by a coarse scan and bisection."""
+    loc = root_locus(vehicle, list(np.geomspace(2.0, 150.0, 24)), 'stuck', params)
+    return vehicle_critical_speed(vehicle, loc, 'stuck', tol=tol, params=params)
 
 
 # -- nonlinear: bifurcation on perfect track ---------------------------------------------------
@@ -173,7 +180,7 @@ def bifurcation(vehicle, speeds, duration=6.0, kick=0.0005):
     for direction, seq in (('up', list(speeds)), ('down', list(speeds)[::-1])):
         for v in seq:
             p = _plant(vehicle, v)
-            x0 = np.zeros(2 * p.n + p.nu) if x is None else x.copy()
+            x0 = np.zeros(p.nxm + p.nu) if x is None else x.copy()
             if direction == 'up':
                 amp_prev = 0.0 if x is None else out['up'][-1]['amplitude_m'] if out['up'] else 0.0
                 if amp_prev < kick:
@@ -184,9 +191,13 @@ def bifurcation(vehicle, speeds, duration=6.0, kick=0.0005):
             k = r['t'] >= r['t'][-1] - 2.0
             y = r['wheel']['y'][k]
             amp = float(np.abs(y[:, 0]).max())
+            d = r['derailment']
             out[direction].append({'speed_m_s': float(v), 'amplitude_m': amp,
                                    'max_any_wheelset_m': float(np.abs(y).max()),
-                                   'flange_contact': bool(np.abs(y).max() > p.vp['flange_clearance'])})
+                                   'flange_contact': bool(np.abs(y).max() > p.vp['flange_clearance']),
+                                   'derailed': d['time_s'] is not None, 'derailment_cause': d['cause'],
+                                   'max_flange_penetration_m': d['max_flange_penetration_m'],
+                                   'max_y_over_q_2m': d['max_y_over_q_2m']})
             x = r['x'][-1]
     lc = [r['speed_m_s'] for r in out['down'] if r['amplitude_m'] > 0.5 * _plant(vehicle, 10.0).vp['flange_clearance']]
     out['nonlinear_critical_speed_m_s'] = min(lc) if lc else None
@@ -194,9 +205,61 @@ def bifurcation(vehicle, speeds, duration=6.0, kick=0.0005):
     return out
 
 
+def down_sweep(vehicle, speeds, duration=DOWN_SWEEP_S, params=None):
+    """Nonlinear critical speed: the lowest speed at which a hunting limit cycle persists.
+
+    From a lateral offset of every wheelset of 1.3 flange clearances at the first (highest)
+    speed, on perfect track; each lower speed continues from the last state. A limit cycle
+    persists at a speed when the amplitude of wheelset 1 over the second half of its run is
+    above half the flange clearance. The sweep ends at the first speed where it has died.
+    Returns the rows and ``nonlinear_critical_speed_m_s`` (None: no cycle at the first speed),
+    ``died_at_m_s`` (the next speed of the grid, where it had died; None: never).
+    """
+    rows, x, clr = [], None, None
+    for i, v in enumerate(speeds):
+        p = _plant(vehicle, v, **(params or {}))
+        clr = p.vp['flange_clearance']
+        if x is None:
+            x = np.zeros(p.nxm + p.nu)
+            for j, nm in enumerate(p.joint_names):
+                if nm.startswith('wheelset') and nm.endswith('_y'):
+                    x[j] = 1.3 * clr
+        dur = duration * (1.5 if i == 0 else 1.0)
+        r = p.simulate_fast(dur, x0=x)
+        k = r['t'] >= r['t'][-1] - 0.5 * dur
+        amp = float(np.abs(r['wheel']['y'][k, 0]).max())
+        rows.append({'speed_m_s': float(v), 'amplitude_m': amp, 'persists': amp > 0.5 * clr,
+                     'derailed': r['derailment']['time_s'] is not None})
+        x = r['x'][-1]
+        if not rows[-1]['persists']:
+            break
+    alive = [r['speed_m_s'] for r in rows if r['persists']]
+    dead = [r['speed_m_s'] for r in rows if not r['persists']]
+    return {'rows': rows, 'nonlinear_critical_speed_m_s': min(alive) if alive else None,
+            'died_at_m_s': max(dead) if dead else None, 'run_s': duration}
+
+
+def sensitivity_cell(item):
+    """One row of the sensitivity table: linear (stuck) and nonlinear (down-sweep) critical
+    speed of ``vehicle`` with ``param`` = ``value`` (None: the baseline)."""
+    vehicle, param, value, speeds, duration = item
+    params = {} if param is None else {param: value}
+    t0 = time.perf_counter()
+    lin = linear_critical_speed(vehicle, params)
+    nl = down_sweep(vehicle, speeds, duration, params)
+    return {'vehicle': vehicle, 'parameter': param, 'value': value, 'linear': lin,
+            'linear_critical_speed_m_s': lin.get('speed_m_s'),
+            'nonlinear_critical_speed_m_s': nl['nonlinear_critical_speed_m_s'], 'died_at_m_s': nl['died_at_m_s'],
+            'down_sweep': nl['rows'], 'wall_s': time.perf_counter() - t0}
+
+
 # -- Y/Q and Prud'homme on the FRA classes ------------------------------------------------------
 def safety_cell(item):
-    """One cell (vehicle, class, speed): a creep-model run on the FRA track, safety figures."""
+    """One cell (vehicle, class, speed): a creep-model run on the FRA track, safety figures.
+
+    Run in records of CELL_CHUNK_S (one run: each continues from the last state) that stop
+    once the vehicle has derailed (:meth:`TrainPlant.derailment`); the Y/Q and lateral-force
+    maxima are those of the evaluated record up to there."""
     from ..models import wheelrail as wrl
     from ..models.train import TrainPlant
     vehicle, track_class, speed, duration, seed = item
@@ -206,20 +269,62 @@ def safety_cell(item):
     t0 = time.perf_counter()
     p = TrainPlant(vehicle=vehicle, speed=float(speed), track_class=int(track_class), track_seed=int(seed),
                    track_length=float(length), lead_in=lead_in, wheelset_model='creep')
-    r = p.simulate_fast(skip + duration)
-    k = r['t'] >= skip
-    w = {key: (val[k] if isinstance(val, np.ndarray) else val) for key, val in r['wheel'].items()}
+    total = skip + duration
+    parts, x, t_done = [], None, 0.0
+    while t_done < total - 1e-9:
+        seg = min(CELL_CHUNK_S, total - t_done)
+        r = p.simulate_fast(seg, x0=x, t0=t_done)
+        parts.append(r if not parts else {'t': r['t'][1:], 'x': r['x'][1:], 'acc': r['acc'][1:],
+                                          'wheel': {k: (v[1:] if isinstance(v, np.ndarray) else v)
+                                                    for k, v in r['wheel'].items()}})
+        x, t_done = r['x'][-1], float(r['t'][-1])
+        t_all = np.concatenate([q['t'] for q in parts])
+        wheel = {k: (np.concatenate([q['wheel'][k] for q in parts]) if isinstance(v, np.ndarray) else v)
+                 for k, v in parts[0]['wheel'].items()}
+        der = p.derailment(t_all, wheel)
+        if der['time_s'] is not None:
+            break
+    acc = np.concatenate([q['acc'] for q in parts])
+    k = t_all >= min(skip, t_all[-1])
+    if der['time_s'] is not None:                    # the record up to the derailment
+        k &= t_all <= der['time_s']
+        if not k.any():
+            k = t_all <= der['time_s']
+    w = {key: (val[k] if isinstance(val, np.ndarray) else val) for key, val in wheel.items()}
     s = wrl.safety_summary(w, speed, p.default_dt)
     out = {'vehicle': vehicle, 'track_class': int(track_class), 'speed_m_s': float(speed),
            'max_y_over_q': s['max_y_over_q_2m'], 'nadal_limit': s['nadal_limit'],
            'max_lateral_force_n': s['max_lateral_force_2m_n'], 'prudhomme_limit_n': s['prudhomme_limit_n'],
            'nadal_exceeded': s['nadal_exceeded'], 'prudhomme_exceeded': s['prudhomme_exceeded'],
+           'derailed': der['time_s'] is not None, 'derailment_time_s': der['time_s'],
+           'derailment_cause': der['cause'], 'derailed_wheelset': der['wheelset'],
+           'max_flange_penetration_m': der['max_flange_penetration_m'],
+           'flange_penetration_limit_m': der['flange_penetration_limit_m'],
+           'evaluated_s': float(t_all[-1] - skip) if t_all[-1] > skip else 0.0,
            'instantaneous': {'max_y_over_q': s['max_y_over_q'], 'max_lateral_force_n': s['max_lateral_force_n'],
                              'min_wheel_load_n': s['min_wheel_load_n'], 'unloaded_samples': s['unloaded_samples']},
            'max_lateral_displacement_m': float(np.abs(w['y']).max()),
-           'lateral_acc_rms_m_s2': float(r['acc'][k, 1, 1].std()),
+           'lateral_acc_rms_m_s2': float(acc[k, 1, 1].std()),
            'window_m': s['window_m'], 'wall_s': time.perf_counter() - t0}
     return out
+
+
+def task(item):
+    """One unit of `reproduce hunting` for the sweep engine: (kind, *arguments)."""
+    kind, args = item[0], item[1:]
+    if kind == 'cell':
+        return safety_cell(args)
+    if kind == 'sensitivity':
+        return sensitivity_cell(args)
+    if kind == 'locus':
+        veh, speeds = args
+        rows = root_locus(veh, speeds, 'stuck')
+        return {'rows': rows, 'critical': vehicle_critical_speed(veh, rows, 'stuck'),
+                'flange_clearance_m': _plant(veh, 10.0).vp['flange_clearance']}
+    if kind == 'bifurcation':
+        veh, speeds, dur = args
+        return bifurcation(veh, speeds, dur)
+    raise ValueError(f'unknown hunting task {kind!r}')
 
 
 def _map(fn, items, workers, progress, desc, scheduler=None):
@@ -235,9 +340,12 @@ def derailment_finding(cells):
             rs = sorted((c for c in cells if c['vehicle'] == veh and c['track_class'] == cl), key=lambda c: c['speed_m_s'])
             nad = [c['speed_m_s'] for c in rs if c['nadal_exceeded']]
             pru = [c['speed_m_s'] for c in rs if c['prudhomme_exceeded']]
+            der = [c['speed_m_s'] for c in rs if c.get('derailed')]
             out[f'{veh}_class{cl}'] = {'speeds_m_s': [c['speed_m_s'] for c in rs],
                                        'nadal_first_exceeded_m_s': min(nad) if nad else None,
-                                       'prudhomme_first_exceeded_m_s': min(pru) if pru else None}
+                                       'prudhomme_first_exceeded_m_s': min(pru) if pru else None,
+                                       'derailed_first_m_s': min(der) if der else None,
+                                       'derailed_at_m_s': der}
     return out
 
 
@@ -309,7 +417,7 @@ def plots(doc, outdir, klingel_series):
     fig, axs = plt.subplots(2, 1, figsize=(9, 7), sharex=False)
     for veh in vehs:
         for fr, rows in doc['root_locus'][veh].items():
-            lab = veh if veh == 'passenger' else f'{veh}, dry friction {fr}'
+            lab = veh if veh == 'passenger' else f'{veh}, friction elements stuck'
             v = [r['speed_m_s'] for r in rows]
             line, = axs[0].plot(v, [r['damping_ratio'] for r in rows], 'o-', ms=3, label=lab)
             axs[1].plot(v, [r['frequency_hz'] for r in rows], 'o-', ms=3, label=lab)
@@ -322,7 +430,8 @@ def plots(doc, outdir, klingel_series):
     axs[0].axhline(0.0, color='k', lw=0.8)
     axs[0].set_ylabel('damping ratio of the least-damped mode [-]')
     axs[0].set_title(f'Root locus of the linearised creep models: least-damped mode below {MAX_MODE_HZ:g} Hz against '
-                     'speed\n(dotted: linear critical speed, where the damping ratio crosses 0)')
+                     'speed\n(dotted: linear critical speed, where the damping ratio crosses 0; wagon: wedges, '
+                     'centre plate stuck)')
     axs[1].set_ylabel('frequency of that mode [Hz]')
     for ax in axs:
         ax.set_xlabel('speed [m/s]')
@@ -338,13 +447,18 @@ def plots(doc, outdir, klingel_series):
             ax.plot([r['speed_m_s'] for r in rows], [r['amplitude_m'] * 1e3 for r in rows], mk, ms=4,
                     label=f'speed {"increasing" if direction == "up" else "decreasing"}')
         ax.axhline(doc['flange_clearance_m'][veh] * 1e3, color='k', lw=0.8, ls=':', label='flange clearance')
-        for fr, ls in (('locked', '-'), ('sliding', '--')):
-            vc = (doc.get('linear_stability', {}).get(veh, {}).get(fr) or {}).get('speed_m_s')
-            if fr == 'locked' and vc is None:
-                vc = doc['critical_speed_m_s'].get(veh)
-            if vc:
-                what = '' if veh == 'passenger' else f', dry friction {fr}'
-                ax.axvline(vc, color='r', lw=0.8, ls=ls, label=f'linear critical speed{what} {vc:.1f} m/s')
+        vc = doc['critical_speed_m_s'].get(veh)
+        if vc:
+            what = '' if veh == 'passenger' else ' (friction stuck)'
+            ax.axvline(vc, color='r', lw=0.8, ls='-', label=f'linear critical speed{what} {vc:.1f} m/s')
+        vn = b.get('nonlinear_critical_speed_m_s')
+        if vn:
+            ax.axvline(vn, color='m', lw=0.8, ls='--', label=f'nonlinear: cycle persists down to {vn:g} m/s')
+        der = [r['speed_m_s'] for r in b['up'] + b['down'] if r.get('derailed')]
+        if der:
+            ax.plot(der, [doc['flange_clearance_m'][veh] * 1e3] * len(der), 'kx', ms=7, label='derailed in that run')
+        if veh == 'freight':
+            ax.axvline(PAPER_FREIGHT_DERAILMENT_SPEED, color='0.5', ls=':', lw=1.2, label='paper: stable to 35 m/s')
         ax.set_xlabel('speed [m/s]')
         ax.set_ylabel('limit-cycle amplitude of wheelset 1 [mm]')
         ax.set_title(f'{veh}: hunting on perfect track (bifurcation diagram)')
@@ -380,7 +494,47 @@ def plots(doc, outdir, klingel_series):
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
         save_png(fig, out / fname, files, dpi=110)
+    # sensitivity of the critical speeds
+    sens = doc.get('sensitivity') or []
+    groups = [(veh, prm) for veh in vehs for prm in SENSITIVITY.get(veh, {}) if any(
+        r['vehicle'] == veh and (r['parameter'] == prm or r['parameter'] is None) for r in sens)]
+    if groups:
+        fig, axs = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 4.0), squeeze=False)
+        for ax, (veh, prm) in zip(axs[0], groups):
+            rows = sorted(sensitivity_rows(sens, veh, prm), key=lambda r: r['value'])
+            xv = [r['value'] for r in rows]
+            for key, mk, lab in (('linear_critical_speed_m_s', 'o-', 'linear (friction stuck)'),
+                                 ('nonlinear_critical_speed_m_s', 's--', 'nonlinear (down-sweep: cycle persists)')):
+                ax.plot(xv, [r[key] if r[key] is not None else np.nan for r in rows], mk, ms=5, label=lab)
+            ax.plot(xv, [r['died_at_m_s'] if r['died_at_m_s'] is not None else np.nan for r in rows], 'v:', ms=4,
+                    color='0.4', label='down-sweep: cycle gone at')
+            ax.axvline(BASELINE[prm], color='0.7', lw=0.8)
+            if veh == 'freight':
+                ax.axhline(PAPER_FREIGHT_DERAILMENT_SPEED, color='0.5', ls=':', lw=1.2, label='paper: stable to 35 m/s')
+            if 'stiffness' in prm:
+                ax.set_xscale('log')
+            name, unit = prm.split('.', 1)[1], {'wedge_stick_stiffness': ' [N/m]'}.get(prm.split('.', 1)[1], ' [-]')
+            ax.set_xlabel(name.replace('_', ' ') + unit)
+            ax.set_ylabel('critical speed [m/s]')
+            ax.set_title(f'{veh}: critical speed vs {name.replace("_", " ")}', fontsize=9)
+            ax.grid(alpha=0.3)
+            ax.legend(fontsize=6)
+        save_png(fig, out / 'hunting_sensitivity.png', files, dpi=110)
     return files
+
+
+def sensitivity_rows(sens, vehicle, param):
+    """The rows of one parameter (the baseline row counted at the baseline value)."""
+    rows = []
+    for r in sens:
+        if r['vehicle'] != vehicle:
+            continue
+        if r['parameter'] == param:
+            rows.append(r)
+        elif r['parameter'] is None and not any(q['vehicle'] == vehicle and q['parameter'] == param
+                                                 and q['value'] == BASELINE[param] for q in sens):
+            rows.append({**r, 'parameter': param, 'value': BASELINE[param]})
+    return rows
 
 
 def run(args) -> int:
@@ -394,8 +548,10 @@ def run(args) -> int:
     bif_speeds = QUICK['bifurcation'] if q else BIFURCATION_SPEEDS
     cell_speeds = QUICK['cells'] if q else CELL_SPEEDS
     classes = QUICK['classes'] if q else CELL_CLASSES
+    down_speeds = QUICK['down'] if q else DOWN_SWEEP_SPEEDS
     duration = min(args.duration, 4.0) if q else args.duration
     bif_dur = min(args.bifurcation_duration, 4.0) if q else args.bifurcation_duration
+    down_dur = min(DOWN_SWEEP_S, 3.0) if q else DOWN_SWEEP_S
     doc = {'description': 'hunting stability and derailment of the train models with wheel-rail creep '
                           '(wheelset_model: creep)', 'settings': {}}
     kl, series = klingel()
@@ -406,37 +562,59 @@ def run(args) -> int:
     for name in ('suspended_wheelset', 'rigid_bogie'):
         print(f"{name}: critical speed {ka[name]['eigenvalue_m_s']:.2f} m/s (eigenvalues), "
               f"{ka[name]['closed_form_m_s']:.2f} m/s (Routh-Hurwitz closed form)")
+    # every heavier part is a cell of the sweep engine (local processes or a Dask cluster),
+    # the longest first so that the workers finish together
+    tasks = []
+    for veh in args.vehicles:
+        tasks.append(('bifurcation', veh, bif_speeds[veh], bif_dur))
+        tasks.append(('sensitivity', veh, None, None, down_speeds[veh], down_dur))
+        if not q:
+            for prm, values in SENSITIVITY[veh].items():
+                tasks += [('sensitivity', veh, prm, float(v), down_speeds[veh], down_dur)
+                          for v in values if v != BASELINE[prm]]
+    cells = [('cell', veh, cl, v, duration, args.seed) for veh in args.vehicles for cl in classes[veh]
+             for v in cell_speeds[veh]]
+    tasks += sorted(cells, key=lambda c: (c[1] != 'freight', -c[3]))
+    tasks += [('locus', veh, locus_speeds[veh]) for veh in args.vehicles]
+    res = _map(task, tasks, args.workers, not args.no_progress, 'hunting cells', args.scheduler)
+    by = list(zip(tasks, res))
     doc['root_locus'], doc['critical_speed_m_s'], doc['linear_stability'] = {}, {}, {}
-    doc['flange_clearance_m'] = {}
+    doc['flange_clearance_m'], doc['bifurcation'], doc['nonlinear_critical_speed_m_s'] = {}, {}, {}
+    for (kind, *a), r in by:
+        if kind == 'locus':
+            veh = a[0]
+            doc['root_locus'][veh] = {'stuck': r['rows']}
+            doc['linear_stability'][veh] = {'stuck': r['critical']}
+            doc['critical_speed_m_s'][veh] = r['critical']['speed_m_s']
+            doc['flange_clearance_m'][veh] = r['flange_clearance_m']
+        elif kind == 'bifurcation':
+            doc['bifurcation'][a[0]] = r
+    doc['sensitivity'] = [r for (kind, *_), r in by if kind == 'sensitivity']
+    doc['cells'] = [r for (kind, *_), r in by if kind == 'cell']
     for veh in args.vehicles:
-        doc['flange_clearance_m'][veh] = _plant(veh, 10.0).vp['flange_clearance']
-        frs = ('locked',) if veh == 'passenger' else ('locked', 'sliding')
-        doc['root_locus'][veh] = {fr: root_locus(veh, locus_speeds[veh], fr) for fr in frs}
-        doc['linear_stability'][veh] = {fr: vehicle_critical_speed(veh, doc['root_locus'][veh][fr], fr) for fr in frs}
-        doc['critical_speed_m_s'][veh] = doc['linear_stability'][veh]['locked']['speed_m_s']
-        print(f'{veh}: linear critical speed ' + ', '.join(
-            f"{fr}: {d['speed_m_s']:.2f} m/s" if d.get('speed_m_s') else f"{fr}: outside the scanned range ({d})"
-            for fr, d in doc['linear_stability'][veh].items()))
-    doc['conicity_sensitivity'] = {}
-    for veh in args.vehicles:
-        if q:
-            break
-        frs = ('locked',) if veh == 'passenger' else ('locked', 'sliding')
-        doc['conicity_sensitivity'][veh] = {fr: conicity_sensitivity(veh, friction=fr) for fr in frs}
-        print(f'{veh}: critical speed vs conicity ' + '; '.join(
-            f"{fr}: " + ', '.join(f"{r['conicity']:g}: {r['speed_m_s'] and round(r['speed_m_s'], 1)}" for r in rows)
-            for fr, rows in doc['conicity_sensitivity'][veh].items()))
-    doc['bifurcation'] = {}
-    for veh in args.vehicles:
-        doc['bifurcation'][veh] = b = bifurcation(veh, bif_speeds[veh], bif_dur)
+        d = doc['linear_stability'][veh]['stuck']
+        base = next(r for r in doc['sensitivity'] if r['vehicle'] == veh and r['parameter'] is None)
+        doc['nonlinear_critical_speed_m_s'][veh] = {
+            'down_sweep_m_s': base['nonlinear_critical_speed_m_s'], 'died_at_m_s': base['died_at_m_s'],
+            'bifurcation_m_s': doc['bifurcation'][veh]['nonlinear_critical_speed_m_s']}
+        print(f"{veh}: linear critical speed (friction elements stuck) " +
+              (f"{d['speed_m_s']:.2f} m/s" if d.get('speed_m_s') else f'outside the scanned range ({d})') +
+              f"; nonlinear (down-sweep from a flange-contact cycle): the cycle persists down to "
+              f"{base['nonlinear_critical_speed_m_s']} m/s, gone at {base['died_at_m_s']} m/s")
+        b = doc['bifurcation'][veh]
         print(f'{veh}: bifurcation up ' + ', '.join(f"{r['speed_m_s']:g}:{r['amplitude_m'] * 1e3:.1f}" for r in b['up'])
               + ' | down ' + ', '.join(f"{r['speed_m_s']:g}:{r['amplitude_m'] * 1e3:.1f}" for r in b['down'])
               + f" mm; limit cycle down to {b['nonlinear_critical_speed_m_s']} m/s")
-    items = [(veh, cl, v, duration, args.seed) for veh in args.vehicles for cl in classes[veh] for v in cell_speeds[veh]]
-    doc['cells'] = _map(safety_cell, items, args.workers, not args.no_progress, 'hunting Y/Q cells', args.scheduler)
+    for veh in args.vehicles:
+        for prm in (SENSITIVITY[veh] if not q else ()):
+            rows = sorted(sensitivity_rows(doc['sensitivity'], veh, prm), key=lambda r: r['value'])
+            print(f'{veh}: critical speed vs {prm}: ' + '; '.join(
+                f"{r['value']:g}: linear {_fmt(r['linear_critical_speed_m_s'])}, nonlinear {_fmt(r['nonlinear_critical_speed_m_s'])}"
+                f" (gone at {_fmt(r['died_at_m_s'])})" for r in rows) + ' m/s')
     doc['derailment_finding'] = df = derailment_finding(doc['cells'])
     for key, d in df.items():
-        print(f"{key}: Nadal first exceeded at {d['nadal_first_exceeded_m_s']} m/s, Prud'homme at "
+        print(f"{key}: derailed (flange penetration or 2 m Y/Q over Nadal) first at {d['derailed_first_m_s']} m/s; "
+              f"Nadal first exceeded at {d['nadal_first_exceeded_m_s']} m/s, Prud'homme at "
               f"{d['prudhomme_first_exceeded_m_s']} m/s (speeds {d['speeds_m_s']})")
     if args.convergence:
         doc['convergence'] = convergence()
@@ -446,8 +624,11 @@ def run(args) -> int:
                 f" H {x['max_lateral_force_n_rel_err']:+.2%}" for x in row['runs']))
     doc['paper'] = {'freight_derailment_above_m_s': PAPER_FREIGHT_DERAILMENT_SPEED}
     doc['settings'] = {'cell_duration_s': duration, 'bifurcation_duration_s': bif_dur, 'seed': args.seed,
-                       'quick': bool(q), 'y_over_q': 'quotient of the 2 m running means of Y and Q',
-                       'lateral_force': '2 m running mean of Y_left - Y_right'}
+                       'down_sweep_s': down_dur, 'quick': bool(q),
+                       'y_over_q': 'quotient of the 2 m running means of Y and Q',
+                       'lateral_force': '2 m running mean of Y_left - Y_right',
+                       'derailment': 'flange penetration > flange_height / tan(flange_angle), or the trailing 2 m '
+                                     'Y/Q > Nadal; a cell stops there and is evaluated up to it'}
     doc['wall_time_s'] = time.perf_counter() - t0
     files = plots(doc, args.plots, series) if args.plots else []
     doc['plots'] = files
@@ -456,3 +637,7 @@ def run(args) -> int:
         Path(args.json).write_text(json.dumps(doc, indent=1, default=json_default))
     print(f'hunting: {time.perf_counter() - t0:.1f} s wall')
     return 0
+
+
+def _fmt(v):
+    return 'none' if v is None else f'{v:.1f}'

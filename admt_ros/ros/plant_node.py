@@ -96,6 +96,7 @@ class PlantNode(Node):
         self.counts = self.stepper.counts
         self._foreign_senders = {}
         self._warn = {k: Throttle(2.0) for k in ('reject', 'foreign', 'late', 'nocmd', 'wait', 'held')}
+        self._faults_logged = set()         # model faults ('fault:' diagnostics) already logged
         self._w_first = self._w_last = None
         self._start_paused = self.cfg['start_paused']
         self._name_map = {}
@@ -423,6 +424,17 @@ class PlantNode(Node):
             vals.update(self.model.diagnostics(self.t_ns * 1e-9, self.x))
         except Exception:  # noqa: BLE001  diagnostics must never stop the plant
             pass
+        # a model's 'fault:<name>' figures (the train's derailment): WARN and one log line each
+        faults = [k[6:] for k, v in vals.items() if k.startswith('fault:') and v]
+        if faults:
+            if level == DiagnosticStatus.OK:
+                level = DiagnosticStatus.WARN
+            message = f'{message} (fault: {", ".join(faults)})'
+            for f in faults:
+                if f not in self._faults_logged:
+                    self._faults_logged.add(f)
+                    self.get_logger().warning(f'plant fault: {f} at t = {self.t_ns * 1e-9:.6g} s '
+                                              '(the model\'s diagnostics say so)')
         self.published[self._t_diag] += 1
         vals[f'published:{self._t_diag}'] = self.published[self._t_diag]
         self.pub_diag.publish(msgs.diagnostic_array(self.t_ns, f'{self.get_name()}: {self.kind} plant',
