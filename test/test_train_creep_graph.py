@@ -34,3 +34,32 @@ def test_creep_graph_equals_batch(tmp_path):
     Y = b.outputs['wheel_forces'].reshape(len(b.t), 4, 2, 2)[..., 0]
     np.testing.assert_allclose(Y, fast['wheel']['Y'], rtol=1e-8, atol=1e-6)
     assert 'wheelset1_yaw' in list(res.messages['/train/joint_states'][0][1].name)
+
+
+def test_derailment_reaches_diagnostics_and_the_run_summary():
+    # class 1 track and a 0.5 mm flange (bound 0.18 mm of flange penetration): the first flange
+    # contact is a derailment. The plant's /diagnostics say so (WARN, 'fault: derailed'), its
+    # 'finished' figures carry the flag and the time, the run summary counts it, and the batch
+    # path's flag is the same
+    from types import SimpleNamespace
+
+    from admt_ros.harness_cli import human_summary, summarize
+    extra = {'track_class': 1, 'flange_height': 0.0005}
+    res = run_scenario(SCENARIO, mode='inprocess', duration=DUR, plant_params=extra)
+    assert res.plant_error is None
+    ps = res.plant_stats
+    s = load(SCENARIO).with_overrides(duration=DUR)
+    params = {**s.plant.resolved_params(s.plant_node), **extra}
+    plant = type(build_plant(s))(**{k: v for k, v in params.items() if k in {p.name for p in build_plant(s).PARAMS}})
+    d = plant.simulate_fast(DUR)['derailment']
+    assert d['time_s'] is not None and d['cause'] == 'flange penetration'
+    assert ps['fault:derailed'] == 1 and ps['derailment_time'] == pytest.approx(d['time_s'])
+    assert ps['derailed_wheelset'] == d['wheelset']
+    plant_st = [st for _, arr in res.messages['/diagnostics'] for st in arr.status
+                if st.hardware_id.endswith('train_plant')]
+    fin = [st for st in plant_st if st.message == 'finished']
+    assert len(fin) == 1 and fin[0].level == b'\x01'                       # WARN
+    assert {kv.key: kv.value for kv in fin[0].values}['faults'] == 'derailed'
+    summary = summarize(s, SimpleNamespace(mode='inprocess', time_mode=None), res)
+    assert summary['plant_faults'] == {'derailed': 1}
+    assert any('plant derailed 1' in line for line in human_summary(s, summary, res.signals))

@@ -7,13 +7,23 @@ creep``) this reproduction gives, for the passenger coach and the freight wagon:
   simulation, the linear critical speeds of a suspended wheelset and of a rigid two-axle
   bogie from the eigenvalues against the Routh-Hurwitz closed form;
 * the root locus: damping ratio and frequency of the least-damped mode against speed, and
-  the linear critical speeds (freight: dry friction locked and sliding, two bounds);
+  the linear critical speed (freight: every stick-slip element stuck at its stick
+  stiffness, the linearisation at rest);
+* the nonlinear critical speed: from a flange-contact limit cycle at a high speed down,
+  each run continuing from the last state, the lowest speed at which the cycle persists;
+  and its sensitivity (with the linear one) to the wedges' stick stiffness and friction
+  and to the conicity (JSON ``sensitivity``, hunting_sensitivity.png);
 * a bifurcation diagram on perfect track: the limit-cycle amplitude of the leading
   wheelset for increasing and then decreasing speed (each run starts from the state the
   previous one ended in);
-* on the FRA classes: the largest derailment quotient Y/Q against Nadal's limit and the
-  largest wheelset lateral force against Prud'homme's limit at each speed, compared with
-  the paper's statement that the freight train derails above 35 m/s.
+* on the FRA classes: derailment (flange penetration past flange_height / tan(flange
+  angle) or the 2 m Y/Q past Nadal; the cell stops there), the largest derailment
+  quotient Y/Q against Nadal's limit and the largest wheelset lateral force against
+  Prud'homme's limit (alpha 0.85 for the wagon) at each speed, compared with the paper's
+  statement that the freight train derails above 35 m/s.
+
+Every part but the closed forms is a cell of the sweep engine (``--workers``,
+``--scheduler``), the longest first.
 
 See docs/train.md section 9.
 """
@@ -451,7 +461,7 @@ def plots(doc, outdir, klingel_series):
         if vc:
             what = '' if veh == 'passenger' else ' (friction stuck)'
             ax.axvline(vc, color='r', lw=0.8, ls='-', label=f'linear critical speed{what} {vc:.1f} m/s')
-        vn = b.get('nonlinear_critical_speed_m_s')
+        vn = (doc.get('nonlinear_critical_speed_m_s', {}).get(veh) or {}).get('down_sweep_m_s')
         if vn:
             ax.axvline(vn, color='m', lw=0.8, ls='--', label=f'nonlinear: cycle persists down to {vn:g} m/s')
         der = [r['speed_m_s'] for r in b['up'] + b['down'] if r.get('derailed')]

@@ -424,12 +424,13 @@ class PlantNode(Node):
             vals.update(self.model.diagnostics(self.t_ns * 1e-9, self.x))
         except Exception:  # noqa: BLE001  diagnostics must never stop the plant
             pass
-        # a model's 'fault:<name>' figures (the train's derailment): WARN and one log line each
+        # a model's 'fault:<name>' figures (the train's derailment): WARN (the message, an event
+        # name other tools match, stays), the names under 'faults', one log line each
         faults = [k[6:] for k, v in vals.items() if k.startswith('fault:') and v]
         if faults:
             if level == DiagnosticStatus.OK:
                 level = DiagnosticStatus.WARN
-            message = f'{message} (fault: {", ".join(faults)})'
+            vals['faults'] = ', '.join(faults)
             for f in faults:
                 if f not in self._faults_logged:
                     self._faults_logged.add(f)
