@@ -79,6 +79,19 @@ def _last_line(text: str) -> str:
     return lines[-1] if lines else ''
 
 
+def process_start_epoch() -> float | None:
+    """When this process started (epoch seconds, ~10 ms resolution; None off Linux): the start
+    of ``admt-ros run``'s ``startup_s`` (interpreter and CLI imports included)."""
+    try:
+        with open('/proc/self/stat') as f:
+            start_ticks = int(f.read().rsplit(')', 1)[1].split()[19])
+        with open('/proc/uptime') as f:
+            up = float(f.read().split()[0])
+        return time.time() - (up - start_ticks / os.sysconf('SC_CLK_TCK'))
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 def dds_env() -> dict:
     """Environment of our runs: localhost discovery, our Fast DDS profile unless the user chose
     one (``scenario.dds_profile_env``: discovery on localhost in 0.1-0.4 s instead of ~2 s)."""
@@ -326,6 +339,7 @@ class HarnessResult:
     received: dict = field(default_factory=dict)           # topic -> messages in the bag / collected
     lost: dict = field(default_factory=dict)               # topic -> (reported, received) where short
     startup_s: float | None = None                         # harness start -> the plant's first step
+    first_step_wall: float | None = None                   # the plant's first step (epoch seconds)
     plant_exit: int | None = None                          # the plant's exit status (subprocess) / exit_code
     viewer_stats: dict = field(default_factory=dict)       # the foxglove_server's 'finished' status values
     foreign_commands_seen: int = 0                         # command-topic messages not from the bound controller
@@ -419,12 +433,22 @@ class _Run:
     def _check_domain(self, final=False):
         """During the run (every 0.25 s) and once more at the end (``final``): refuse admt_ros
         nodes that are not ours. Discovery of a node already on the domain takes up to ~2 s
-        (docs/conventions.md), so a graph found late aborts the run with the same error."""
+        (docs/conventions.md), so a graph found late aborts the run with the same error.
+
+        The first check comes as soon as discovery shows all our own nodes (the participants
+        that were there before them have been discovered too), or ``DISCOVERY_SETTLE_S`` after
+        the nodes were started, whichever is first; until then the graph is polled at every
+        spin. The observer subscribes then (the plant waits for this /diagnostics subscription),
+        so the start-up waits on that event, not on a fixed floor."""
         now = time.monotonic()
-        if now - self.t0_node < DISCOVERY_SETTLE_S or (not final and now - self._last_check < 0.25):
+        waiting = self.observer is None and self.spec is not None
+        if not final and now - self._last_check < (0.0 if waiting else 0.25):
+            return
+        names = collections.Counter(self.node.get_fully_qualified_node_names())
+        mine = all(n.fqn in names for n in self.nodes)
+        if not (final or mine or now - self.t0_node >= DISCOVERY_SETTLE_S):
             return
         self._last_check = now
-        names = collections.Counter(self.node.get_fully_qualified_node_names())
         ours = collections.Counter([n.fqn for n in self.nodes] + [self.node.get_fully_qualified_name()])
         admt = graph_mod.admt_node_names()
         foreign = sorted(f for f, n in names.items() if f.rsplit('/', 1)[-1] in admt and n > ours.get(f, 0))
@@ -434,9 +458,7 @@ class _Run:
             if final:
                 self.conflict += ' (they were discovered during the run: its results are not trustworthy)'
             raise GraphConflict(self.conflict)
-        # subscribe (the plant waits for this /diagnostics subscription) once discovery shows our
-        # own nodes: the participants that were there before them have been discovered too
-        if self.observer is None and self.spec is not None and all(n.fqn in names for n in self.nodes):
+        if self.observer is None and self.spec is not None and mine:
             topics = list(self.spec.topics) if self.collect == 'all' else ['/diagnostics']
             self.observer = _Observer(self.node, self.spec, topics)
 
@@ -479,7 +501,8 @@ class _Run:
                              record_dir=None if self.record_dir is None else str(self.record_dir), raw=raw,
                              domain_id=self.domain, plant_stats=_typed(pfinal), controller_stats=_typed(cfinal),
                              expected=expected, received=received, lost=lost,
-                             startup_s=float(first) - self.t0_epoch if first else None, plant_exit=plant_exit,
+                             startup_s=float(first) - self.t0_epoch if first else None,
+                             first_step_wall=float(first) if first else None, plant_exit=plant_exit,
                              viewer_stats=_typed((obs.final('/foxglove_server') if obs is not None else None) or {}),
                              foreign_commands_seen=foreign_commands(spec, messages))
 
@@ -646,7 +669,7 @@ class _Subprocess(_Run):
             spec = self._build()
             deadline = time.monotonic() + self.timeout
             while procs[plant].poll() is None:
-                self.spin(0.1)
+                self.spin(0.1 if self.observer is not None else 0.01)
                 self._check_domain()
                 if failure is not None:
                     name, rc = failure

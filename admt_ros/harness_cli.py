@@ -40,7 +40,10 @@ def summarize(s, args, res) -> dict:
     ps = res.plant_stats
     summary = {'scenario': s.name, 'mode': args.mode, 'time_mode': args.time_mode or s.mode, 'samples': n,
                'sim_time_s': float(sig.t[-1]) if n else 0.0, 'wall_time_s': res.wall_time_s,
-               'startup_s': res.startup_s,
+               # this process's start (interpreter, CLI imports) -> the plant's first step; what
+               # bench/bench_graph.py reports too (it reads this field); harness_startup_s starts at
+               # the harness call
+               'startup_s': _startup_s(res), 'harness_startup_s': res.startup_s,
                'steps_per_s': ps.get('steps_per_s'), 'real_time_factor': ps.get('real_time_factor'),
                'late_steps': ps.get('late_steps'), 'late_steps_after_grace': ps.get('late_steps_after_grace'),
                'max_lateness_s': ps.get('max_lateness_s'), 'held_commands': ps.get('held_commands'),
@@ -59,6 +62,12 @@ def summarize(s, args, res) -> dict:
     if sig.q_ref is not None and n:
         summary['joint_mse'] = [float(v) for v in np.nanmean((sig.q - sig.q_ref) ** 2, axis=0)]
     return summary
+
+
+def _startup_s(res):
+    from .harness import process_start_epoch
+    t0 = process_start_epoch()
+    return res.first_step_wall - t0 if res.first_step_wall is not None and t0 is not None else res.startup_s
 
 
 def _g(v, unit='', sig=4) -> str:

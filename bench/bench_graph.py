@@ -3,15 +3,19 @@
 * ``lockstep``: the continuum plant and its SMBSC controller as two processes (the harness
   observing /diagnostics only), the plant's own steps/s from its first to its last step,
   against a raw-bytes message ping-pong between two processes with the same two messages
-  (a JointState of 8 joints out, a JointState of 8 efforts back): interleaved, best of N,
-  and the ratio of the two bests; also the CPU time per step of one side (the plant
-  process, the ping peer), least of N, and its ratio; and a third interleaved run, the
-  ping peer doing the continuum plant's per-step work itself (``ping_model``), which
-  separates what the model costs from what the node costs.
+  (a JointState of 8 joints out, an 8-effort JointState back), counted the same way (from
+  the first answer, no warm-up dropped on either side). The runs are interleaved
+  (``--lockstep-reps``, default 5) and paired: the ratio of each lockstep run to the ping-pong
+  run next to it, and their median (goal >= 0.8); the same for the CPU time per step of one
+  side (the plant process, the ping peer); and a third interleaved run, the ping peer doing
+  the continuum plant's per-step work itself (``ping_model``), which separates what the
+  model costs from what the node costs.
 * ``startup``: the parts of a two-node ``admt-ros run`` start-up, each best of N: interpreter
   and imports of each node, the first call of the compiled kernels (numba cache load),
-  discovery (a fresh node matching a running one), and the whole: the harness's
-  ``startup_s`` (its start to the plant's first step).
+  discovery (a fresh node matching a running one), and the whole: ``admt-ros run
+  continuum_circle_smbsc --json`` run as a process, its ``startup_s`` (the process's start
+  to the plant's first step, what ``run --json`` reports) and ``harness_startup_s`` (from the
+  harness call).
 * ``publish_cost``: the wall time of one raw-bytes ``publish`` of an 8-effort JointState
   (our QoS: reliable, keep last 1000) at 1 kHz with 0, 1 and 2 subscribers in other
   processes (median, 90th percentile, mean; interleaved, each config ``--reps`` times, best
@@ -23,11 +27,16 @@
 * ``realtime``: every shipped scenario with ``--time-mode realtime`` and ``--record``: the
   plant's measured real-time factor (first to last step), late steps (all, and after the
   first 0.2 s of sim time), the worst lateness, the held commands (steps that applied a
-  command older than the answer to the previous state), and whether the bag holds every
-  reported message.
+  command older than the answer to the previous state), whether the bag holds every
+  reported message, and the graph's CPU per simulated second (the CPU time of the plant,
+  controller and recorder processes, from getrusage of the bench's children, of the run less
+  that of a 0.1 s run of the same graph just before it, over the simulated time between
+  them; goal <= 1.0).
 
-    .venv/bin/python bench/bench_graph.py [--reps 3] [--seconds 3] [--realtime-duration 2]
-                                          [--skip-realtime] [--scenarios a,b] [--command-wait W]
+    .venv/bin/python bench/bench_graph.py [--reps 3] [--lockstep-reps 5] [--seconds 3]
+                                          [--realtime-duration 2] [--scenarios a,b] [--command-wait W]
+                                          [--skip-lockstep] [--skip-startup] [--skip-publish-cost]
+                                          [--skip-realtime]
 
 The machine load (1-minute load average, from /proc/loadavg) is reported before and after.
 """
@@ -84,7 +93,7 @@ def _peer(role: str, seconds: float):
         return
     pub = node.create_publisher(JointState, '/bench/joint_states', QOS)
     n = {'k': 0, 't0': None, 't1': None, 'k0': 0}
-    warm = 0.5
+    warm = 0.0        # from the first answer, as the plant counts from its first step (paired runs)
     if role == 'ping_model':
         import gc
 
@@ -114,7 +123,7 @@ def _peer(role: str, seconds: float):
         r = cmd.decode(data)
         n['k'] += 1
         now = time.monotonic()
-        if n['t0'] is None and now - n['start'] > warm:
+        if n['t0'] is None and now - n['start'] >= warm:
             n['t0'], n['k0'], n['c0'] = now, n['k'], time.process_time()
         if n['t0'] is not None and now - n['t0'] >= seconds:
             n['t1'], n['c1'] = now, time.process_time()
@@ -193,10 +202,26 @@ def startup(reps: int) -> dict:
                 v = _time_cmd(code)
             out[key] = min(out.get(key, 1e9), v)
         out['discovery_match_s'] = min(out.get('discovery_match_s', 1e9), discovery())
-        res = run_scenario('continuum_circle_smbsc', mode='subprocess', duration=0.01, collect='diagnostics')
-        out['run_two_nodes_to_first_step_s'] = min(out.get('run_two_nodes_to_first_step_s', 1e9), res.startup_s)
+        su = cli_startup()
+        for key in ('startup_s', 'harness_startup_s'):
+            k2 = 'run_two_nodes_to_first_step_s' if key == 'startup_s' else 'harness_start_to_first_step_s'
+            out[k2] = min(out.get(k2, 1e9), su[key])
     out['goal_run_to_first_step_s'] = 1.5
+    out['startup_definition'] = ('run_two_nodes_to_first_step_s: `admt-ros run continuum_circle_smbsc --json` as a '
+                                 "process, its start to the plant's first step: the `startup_s` of run --json")
     return out
+
+
+def cli_startup() -> dict:
+    """`admt-ros run continuum_circle_smbsc --duration 0.01 --json`: its startup_s and harness_startup_s."""
+    from admt_ros.harness import ros_domain
+    with tempfile.TemporaryDirectory() as tmp, ros_domain() as dom:
+        out = Path(tmp) / 'run.json'
+        cmd = [sys.executable, '-c', 'import sys; from admt_ros.cli import main; sys.exit(main())', 'run',
+               'continuum_circle_smbsc', '--duration', '0.01', '--json', str(out), '--domain-id', str(dom)]
+        subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+        d = json.loads(out.read_text())
+    return {'startup_s': d['startup_s'], 'harness_startup_s': d['harness_startup_s']}
 
 
 def discovery() -> float:
@@ -321,35 +346,66 @@ def platform(seconds: float, period: float = 1e-3) -> dict:
 
 
 # ----------------------------------------------------------------------------- realtime
-def realtime(duration: float, names=None, command_wait=None) -> dict:
-    from admt_ros.core import scenario as scn
+def _children_cpu_s() -> float:
+    import resource
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _run_record(s, duration, command_wait):
+    """One realtime --record run of scenario s; (result, CPU seconds of the graph's processes)."""
     from admt_ros.harness import run_scenario
+    with tempfile.TemporaryDirectory() as tmp:
+        c0 = _children_cpu_s()
+        res = run_scenario(s, mode='subprocess', duration=duration, time_mode='realtime', record_dir=Path(tmp) / 'bag',
+                           plant_params=None if command_wait is None else {'command_wait': command_wait})
+        return res, _children_cpu_s() - c0
+
+
+def realtime(duration: float, names=None, command_wait=None, short=0.1) -> dict:
+    """Every scenario (or ``names``) in realtime with --record, and the graph's CPU per simulated
+    second: the CPU time of the graph's processes (plant, controller, recorder: the bench's
+    children, from getrusage) of the ``duration`` run less that of a ``short`` run of the same
+    graph right before it (start-up and shutdown cancel), over the simulated time between them."""
+    from admt_ros.core import scenario as scn
     out = {}
     for name in names or scn.list_scenarios():
-        with tempfile.TemporaryDirectory() as tmp:
-            s = scn.load(name)
-            load0 = _load()
-            try:
-                res = run_scenario(s, mode='subprocess', duration=min(duration, s.duration), time_mode='realtime',
-                                   record_dir=Path(tmp) / 'bag',
-                                   plant_params=None if command_wait is None else {'command_wait': command_wait})
-            except Exception as exc:          # noqa: BLE001 - reported, the bench goes on
-                out[name] = {'error': str(exc).splitlines()[0]}
-                continue
-            ps = res.plant_stats
-            out[name] = {'dt': s.dt, 'real_time_factor': ps.get('real_time_factor'),
-                         'late_steps': ps.get('late_steps'), 'late_steps_after_0.2s': ps.get('late_steps_after_grace'),
-                         'max_lateness_s': ps.get('max_lateness_s'), 'held_commands': ps.get('held_commands'),
-                         'steps': ps.get('steps'), 'lost': {t: list(v) for t, v in res.lost.items()},
-                         'plant_error': (res.plant_error or '').splitlines()[-1:] or None, 'load_1min': load0,
-                         'goal_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
-                                          and ps.get('late_steps_after_grace') == 0 and not res.lost)}
+        s = scn.load(name)
+        load0 = _load()
+        d = min(duration, s.duration)
+        try:
+            rs, cpu_short = _run_record(s, min(short, d / 2), command_wait)
+            res, cpu = _run_record(s, d, command_wait)
+        except Exception as exc:          # noqa: BLE001 - reported, the bench goes on
+            out[name] = {'error': str(exc).splitlines()[0]}
+            continue
+        ps = res.plant_stats
+        sim = float(res.signals.t[-1]) if len(res.signals) else 0.0
+        sim_short = float(rs.signals.t[-1]) if len(rs.signals) else 0.0
+        cpu_per_sim = (cpu - cpu_short) / (sim - sim_short) if sim > sim_short else None
+        out[name] = {'dt': s.dt, 'real_time_factor': ps.get('real_time_factor'),
+                     'late_steps': ps.get('late_steps'), 'late_steps_after_0.2s': ps.get('late_steps_after_grace'),
+                     'max_lateness_s': ps.get('max_lateness_s'), 'held_commands': ps.get('held_commands'),
+                     'steps': ps.get('steps'), 'lost': {t: list(v) for t, v in res.lost.items()},
+                     'plant_error': (res.plant_error or '').splitlines()[-1:] or None, 'load_1min': load0,
+                     'graph_cpu_s': cpu, 'graph_cpu_s_short_run': cpu_short,
+                     'graph_cpu_per_sim_s': cpu_per_sim,
+                     'plant_cpu_per_sim_s': (ps['cpu_per_step_s'] / s.dt) if ps.get('cpu_per_step_s') else None,
+                     'goal_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
+                                      and ps.get('late_steps_after_grace') == 0 and not res.lost),
+                     'goal_rtf_held_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
+                                               and ps.get('held_commands') == 0 and not res.lost),
+                     'goal_cpu_met': bool(cpu_per_sim is not None and cpu_per_sim <= 1.0)}
     return out
 
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument('--reps', type=int, default=3)
+    ap.add_argument('--reps', type=int, default=3, help='start-up and publish-cost repetitions')
+    ap.add_argument('--lockstep-reps', type=int, default=5, help='interleaved lockstep / ping-pong runs (paired)')
+    ap.add_argument('--skip-lockstep', action='store_true')
+    ap.add_argument('--skip-startup', action='store_true')
+    ap.add_argument('--skip-publish-cost', action='store_true')
     ap.add_argument('--seconds', type=float, default=3.0, help='steady-state seconds per lockstep/ping-pong run')
     ap.add_argument('--dt', type=float, default=None, help="lockstep control period [s] (default: the scenario's)")
     ap.add_argument('--realtime-duration', type=float, default=2.0)
@@ -365,30 +421,38 @@ def main():
     if a.peer:
         return _peer(a.peer, a.seconds)
     out = {'benchmark': 'graph', 'load_1min_before': _load(), 'cores': os.cpu_count()}
-    pp, pm, ls = [], [], []
-    for _ in range(a.reps):                       # interleaved
-        pp.append(pingpong(a.seconds))
-        pm.append(pingpong(a.seconds, 'ping_model'))
-        ls.append(lockstep(a.seconds, a.dt))
-    best_ls = max((r['steps_per_s'] or 0.0) for r in ls)
-    rates = [r['round_trips_per_s'] for r in pp]
-    cpu_pp = min(r['cpu_per_round_trip_s'] for r in pp)
-    cpu_ls = min((r['cpu_per_step_s'] or 1.0) for r in ls)
-    out['lockstep'] = {'dt': a.dt or 'scenario', 'pingpong_round_trips_per_s': rates,
-                       'plant_steps_per_s': [r['steps_per_s'] for r in ls],
-                       'best_pingpong': max(rates), 'best_lockstep': best_ls, 'ratio_best': best_ls / max(rates),
-                       'goal': 'steps/s >= 3000 or ratio >= 0.8',
-                       # CPU time per step of one side (the ping peer / the plant process), least of N: less
-                       # sensitive to the VM's scheduling than the wall rates
-                       'pingpong_cpu_per_round_trip_s': [r['cpu_per_round_trip_s'] for r in pp],
-                       'plant_cpu_per_step_s': [r['cpu_per_step_s'] for r in ls],
-                       'cpu_ratio_best': cpu_pp / cpu_ls,
-                       # the ping peer doing the plant's per-step work (no node): what the model costs
-                       'pingpong_model_round_trips_per_s': [r['round_trips_per_s'] for r in pm],
-                       'pingpong_model_cpu_per_round_trip_s': [r['cpu_per_round_trip_s'] for r in pm],
-                       'ratio_best_lockstep_to_pingpong_model': best_ls / max(r['round_trips_per_s'] for r in pm)}
-    out['startup'] = startup(a.reps)
-    out['publish_cost'] = publish_cost(a.seconds, a.reps)
+    if not a.skip_lockstep:
+        pp, pm, ls = [], [], []
+        for _ in range(a.lockstep_reps):              # interleaved
+            pp.append(pingpong(a.seconds))
+            pm.append(pingpong(a.seconds, 'ping_model'))
+            ls.append(lockstep(a.seconds, a.dt))
+        import statistics
+        rates = [r['round_trips_per_s'] for r in pp]
+        lsr = [r['steps_per_s'] or 0.0 for r in ls]
+        # paired: each lockstep run against the ping-pong run interleaved with it (the same moment of
+        # the VM); the median of the per-run ratios, not the best of each side from different moments
+        ratios = [x / y for x, y in zip(lsr, rates)]
+        cpu_ratios = [p['cpu_per_round_trip_s'] / r['cpu_per_step_s'] for p, r in zip(pp, ls) if r['cpu_per_step_s']]
+        model_ratios = [x / m['round_trips_per_s'] for x, m in zip(lsr, pm)]
+        out['lockstep'] = {'dt': a.dt or 'scenario', 'runs': a.lockstep_reps, 'pingpong_round_trips_per_s': rates,
+                           'plant_steps_per_s': lsr,
+                           'paired_ratios': ratios, 'median_paired_ratio': statistics.median(ratios),
+                           'goal': 'median paired ratio (lockstep steps/s over the bare ping-pong round trips/s) >= 0.8',
+                           # CPU time per step of one side (the ping peer / the plant process): less
+                           # sensitive to the VM's scheduling than the wall rates
+                           'pingpong_cpu_per_round_trip_s': [r['cpu_per_round_trip_s'] for r in pp],
+                           'plant_cpu_per_step_s': [r['cpu_per_step_s'] for r in ls],
+                           'paired_cpu_ratios': cpu_ratios,
+                           'median_paired_cpu_ratio': statistics.median(cpu_ratios) if cpu_ratios else None,
+                           # the ping peer doing the plant's per-step work (no node): what the model costs
+                           'pingpong_model_round_trips_per_s': [r['round_trips_per_s'] for r in pm],
+                           'pingpong_model_cpu_per_round_trip_s': [r['cpu_per_round_trip_s'] for r in pm],
+                           'median_paired_ratio_to_pingpong_model': statistics.median(model_ratios)}
+    if not a.skip_startup:
+        out['startup'] = startup(a.reps)
+    if not a.skip_publish_cost:
+        out['publish_cost'] = publish_cost(a.seconds, a.reps)
     out['platform'] = platform(a.seconds)
     if not a.skip_realtime:
         out['realtime_record'] = realtime(a.realtime_duration, [n for n in a.scenarios.split(',') if n] or None,

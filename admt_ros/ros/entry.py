@@ -1,9 +1,24 @@
 """Console-script entry points: one per node (``ros2 run admt_ros <node>``)."""
 from __future__ import annotations
 
+import os
+import sys
+
+
+def skip_coverage_import():
+    """numba imports ``coverage`` whenever it is installed (for its JIT coverage support), and
+    colcon-core brings it into the runtime venv through pytest-cov: 0.1-0.3 s of every node's
+    start (0.6 s under load). A process that coverage does not measure blocks that import (numba
+    catches the ImportError); under coverage (already imported, or ``COVERAGE_PROCESS_START`` /
+    pytest-cov's ``COV_CORE_SOURCE`` set) nothing changes."""
+    if 'coverage' in sys.modules or os.environ.get('COVERAGE_PROCESS_START') or os.environ.get('COV_CORE_SOURCE'):
+        return
+    sys.modules['coverage'] = None          # `import coverage` raises ImportError
+
 
 def _plant(kind):
     def main(argv=None):
+        skip_coverage_import()
         from .plant_node import main as run
         return run(kind, argv)
     main.__name__ = f'{kind}_plant'
@@ -12,6 +27,7 @@ def _plant(kind):
 
 def _controller(kind):
     def main(argv=None):
+        skip_coverage_import()
         from .controller_node import main as run
         return run(kind, argv)
     main.__name__ = f'{kind}_controller'
@@ -29,6 +45,7 @@ fuzzy_controller = _controller('fuzzy')
 
 
 def bag_recorder(argv=None):
+    skip_coverage_import()
     from .recorder import main
     return main(argv)
 

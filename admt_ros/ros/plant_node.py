@@ -406,6 +406,10 @@ class PlantNode(Node):
             v['first_step_wall'] = self._w_first_epoch
             # the plant process's CPU time per step (all its threads: DDS included), first to last step
             v['cpu_per_step_s'] = (self._c_last - self._c_first) / (c['steps'] - 1)
+        if self._w_first is not None:
+            # the plant process's CPU time from its start to its first step (imports, kernels,
+            # handshake): the start-up's work, less dependent on the machine's load than its wall time
+            v['cpu_to_first_step_s'] = self._c_first
         if not self.lockstep:
             v['max_lateness_s'] = self.stepper.max_late
         for key in ('late_steps', 'late_steps_after_grace', 'held_commands', 'rejected_commands',
