@@ -44,6 +44,7 @@ def summarize(s, args, res) -> dict:
                # bench/bench_graph.py reports too (it reads this field); harness_startup_s starts at
                # the harness call
                'startup_s': _startup_s(res), 'harness_startup_s': res.startup_s,
+               'plant_cpu_to_first_step_s': ps.get('cpu_to_first_step_s'),
                'steps_per_s': ps.get('steps_per_s'), 'real_time_factor': ps.get('real_time_factor'),
                'late_steps': ps.get('late_steps'), 'late_steps_after_grace': ps.get('late_steps_after_grace'),
                'max_lateness_s': ps.get('max_lateness_s'), 'held_commands': ps.get('held_commands'),
