@@ -30,8 +30,8 @@
   command older than the answer to the previous state), whether the bag holds every
   reported message, and the graph's CPU per simulated second (the CPU time of the plant,
   controller and recorder processes, from getrusage of the bench's children, of the run less
-  that of a 0.1 s run of the same graph just before it, over the simulated time between
-  them; goal <= 1.0).
+  that of a 0.1 s run of the same graph, the lesser of one just before and one just after
+  it, over the simulated time between them; goal <= 1.0).
 
     .venv/bin/python bench/bench_graph.py [--reps 3] [--lockstep-reps 5] [--seconds 3]
                                           [--realtime-duration 2] [--scenarios a,b] [--command-wait W]
@@ -213,13 +213,16 @@ def startup(reps: int) -> dict:
 
 
 def cli_startup() -> dict:
-    """`admt-ros run continuum_circle_smbsc --duration 0.01 --json`: its startup_s and harness_startup_s."""
-    from admt_ros.harness import ros_domain
-    with tempfile.TemporaryDirectory() as tmp, ros_domain() as dom:
+    """`admt-ros run continuum_circle_smbsc --duration 0.01 --json`: its startup_s and harness_startup_s
+    (the command picks a free domain itself)."""
+    env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+    with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run.json'
         cmd = [sys.executable, '-c', 'import sys; from admt_ros.cli import main; sys.exit(main())', 'run',
-               'continuum_circle_smbsc', '--duration', '0.01', '--json', str(out), '--domain-id', str(dom)]
-        subprocess.run(cmd, check=True, capture_output=True, timeout=300)
+               'continuum_circle_smbsc', '--duration', '0.01', '--json', str(out)]
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
+        if p.returncode != 0:
+            raise RuntimeError(f'admt-ros run exited {p.returncode}: {p.stderr.strip().splitlines()[-1:]}')
         d = json.loads(out.read_text())
     return {'startup_s': d['startup_s'], 'harness_startup_s': d['harness_startup_s']}
 
@@ -366,7 +369,8 @@ def realtime(duration: float, names=None, command_wait=None, short=0.1) -> dict:
     """Every scenario (or ``names``) in realtime with --record, and the graph's CPU per simulated
     second: the CPU time of the graph's processes (plant, controller, recorder: the bench's
     children, from getrusage) of the ``duration`` run less that of a ``short`` run of the same
-    graph right before it (start-up and shutdown cancel), over the simulated time between them."""
+    graph (the lesser of one right before and one right after it: start-up and shutdown cancel),
+    over the simulated time between them."""
     from admt_ros.core import scenario as scn
     out = {}
     for name in names or scn.list_scenarios():
@@ -374,11 +378,15 @@ def realtime(duration: float, names=None, command_wait=None, short=0.1) -> dict:
         load0 = _load()
         d = min(duration, s.duration)
         try:
+            # short runs before and after: the lesser (a first run may compile kernels into the cache)
             rs, cpu_short = _run_record(s, min(short, d / 2), command_wait)
             res, cpu = _run_record(s, d, command_wait)
+            rs2, cpu_short2 = _run_record(s, min(short, d / 2), command_wait)
         except Exception as exc:          # noqa: BLE001 - reported, the bench goes on
             out[name] = {'error': str(exc).splitlines()[0]}
             continue
+        if cpu_short2 < cpu_short:
+            rs, cpu_short = rs2, cpu_short2
         ps = res.plant_stats
         sim = float(res.signals.t[-1]) if len(res.signals) else 0.0
         sim_short = float(rs.signals.t[-1]) if len(rs.signals) else 0.0
@@ -449,6 +457,7 @@ def main():
                            'pingpong_model_round_trips_per_s': [r['round_trips_per_s'] for r in pm],
                            'pingpong_model_cpu_per_round_trip_s': [r['cpu_per_round_trip_s'] for r in pm],
                            'median_paired_ratio_to_pingpong_model': statistics.median(model_ratios)}
+        print(json.dumps({'lockstep': out['lockstep']}), file=sys.stderr, flush=True)   # kept if a later part fails
     if not a.skip_startup:
         out['startup'] = startup(a.reps)
     if not a.skip_publish_cost:
