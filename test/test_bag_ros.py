@@ -71,8 +71,11 @@ def test_run_record_prints_the_counts_read_from_the_bag(tmp_path, capfd):
     import json
     s = json.loads((tmp_path / 's.json').read_text())
     assert s['topics_source'] == 'bag' and s['topics']['/fourbar/joint_states'] == 51 and s['lost'] == {}
-    for key in ('real_time_factor', 'late_steps', 'held_commands', 'startup_s', 'steps_per_s'):
+    for key in ('real_time_factor', 'late_steps', 'held_commands', 'startup_s', 'steps_per_s', 'harness_startup_s',
+                'plant_cpu_to_first_step_s'):
         assert key in s and s[key] is not None, key
+    # startup_s counts from this process's start, before the harness was called
+    assert s['startup_s'] > s['harness_startup_s'] > 0 and s['plant_cpu_to_first_step_s'] > 0
 
 
 def test_payload_bytes_identical_to_wire(ros_domain, tmp_path):

@@ -409,6 +409,7 @@ class PlantNode(Node):
         if self._w_first is not None:
             # the plant process's CPU time from its start to its first step (imports, kernels,
             # handshake): the start-up's work, less dependent on the machine's load than its wall time
+            # (a node in a shared process, the in-process harness: that whole process's CPU)
             v['cpu_to_first_step_s'] = self._c_first
         if not self.lockstep:
             v['max_lateness_s'] = self.stepper.max_late
