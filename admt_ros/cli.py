@@ -99,6 +99,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    if argv is None:                 # the console script (a test calls main([...]) in its own process)
+        from .ros.entry import skip_coverage_import
+        skip_coverage_import()       # numba's import of coverage, when coverage does not measure us
     from .core.params import ParameterError
     ap = build_parser()
     args, extra = ap.parse_known_args(argv)

@@ -192,6 +192,9 @@ def startup(reps: int) -> dict:
             'p, c, r = scn.build(s); x = p.initial_state(); q, qd = p.measure(x); t = time.perf_counter(); '
             'c.compute(0.0, q, qd, r(0.0)); print(time.perf_counter() - t)'),
     }
+    # the node processes block numba's import of coverage (ros/entry.skip_coverage_import): so do these
+    skip = 'from admt_ros.ros.entry import skip_coverage_import; skip_coverage_import(); '
+    parts = {k: (v if k in ('python_bare_s', 'import_rclpy_s') else skip + v) for k, v in parts.items()}
     out = {}
     for _ in range(reps):
         for key, code in parts.items():
