@@ -334,8 +334,8 @@ def test_topic_echo_and_hz_then_ctrl_c_ends_every_node(ros2_ws, ros_domain, tmp_
         for name, pid in pids.items():
             assert not pid_alive(pid), f'{name} (pid {pid}) still runs after the launch ended'
         text = la.text()
-        assert re.search(r'\[continuum_plant-2\] .*stopped \(SIGINT\|interrupted\|signal\)'.replace('\\|', '|'), text) \
-            or 'finished: ' in text.split('sending signal')[-1], text[-3000:]
+        assert re.search(r'\[continuum_plant-2\] .*stopped \(running, by SIGINT/SIGTERM\) at t = [\d.]+ s: \d+ steps',
+                         text), text[-3000:]
     finally:
         la.stop()
 
@@ -379,3 +379,113 @@ def test_every_command_of_the_ros_guide_is_run():
     assert len(cmds) >= 15, cmds
     missing = [c for c in cmds if not any(c.startswith(p) for p in prefixes)]
     assert not missing, f'commands of docs/guide/ros.md no test runs: {missing}'
+
+
+def _diagnostics_watcher(domain, fqn):
+    """A Watcher-like holder of the /diagnostics statuses of node ``fqn``: [(message, {key: value})]."""
+    import threading
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+
+    from admt_ros.ros import msgs
+    out = []
+    ctx = rclpy.context.Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node('test_diag_watcher', context=ctx)
+
+    def on(m):
+        for st in m.status:
+            if st.hardware_id == fqn:
+                out.append((st.message, {kv.key: kv.value for kv in st.values}))
+    node.create_subscription(DiagnosticArray, '/diagnostics', on, msgs.QOS)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+
+    def spin():
+        with contextlib.suppress(Exception):
+            while ctx.ok():
+                ex.spin_once(timeout_sec=0.05)
+    t = threading.Thread(target=spin, daemon=True)
+    t.start()
+
+    def close():
+        ex.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        t.join(5)
+    return out, close
+
+
+def test_a_plant_driven_by_hand_with_ros2_topic_pub(ros2_ws, tmp_path):
+    """The guide's hand-driven plant: a realtime plant and `ros2 topic pub -r 10` (no ~/ready, no
+    joint_states subscription): the plant starts unbound and applies the published efforts
+    (joint_states.effort), counts them per publisher in /diagnostics, and, stopped with Ctrl-C,
+    prints its summary with those counts. At the same time, on another domain, a lockstep plant
+    under the same publisher steps once per command (stamps 0, 1, 2, ... ms). /diagnostics
+    carries a windowed real-time factor in 4 significant digits (its value is not checked)."""
+    plant_rt = guide('ros2 run admt_ros continuum_plant --ros-args -p time_mode:=realtime')
+    pub = guide('ros2 topic pub -r 10 /continuum/effort_command')
+    want = (1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+    assert pub.endswith(f'effort: [{", ".join(f"{x:.1f}" for x in want)}]}}"'), pub
+    with ros_domain() as d1, ros_domain() as d2:
+        w1, w2 = Watcher(d1), Watcher(d2)
+        diag, close_diag = _diagnostics_watcher(d1, '/continuum/continuum_plant')
+        procs = []
+        try:
+            # unbounded here (the last -p wins), so it is still running when Ctrl-C comes
+            rt = ros2_ws.start(plant_rt + ' -p diagnostics_period:=0.5 -p duration:=0.0', d1, tmp_path / 'rt.log')
+            ls = ros2_ws.start('ros2 run admt_ros continuum_plant --ros-args -p duration:=0', d2, tmp_path / 'ls.log')
+            procs += [rt, ls]
+            rt.wait_for(r'waiting for a controller publishing /continuum/effort_command', 120)
+            ls.wait_for(r'waiting for a controller publishing /continuum/effort_command', 120)
+            procs += [ros2_ws.start(pub, d1, tmp_path / 'pub1.log'), ros2_ws.start(pub, d2, tmp_path / 'pub2.log')]
+            st = w1.until(lambda s: sum(e == want for _, e, _ in s) >= 5, 60, 'the published efforts applied')
+            assert [t for t, *_ in st] == sorted(t for t, *_ in st)
+            rt.wait_for(r'starting unbound, commands from any publisher are accepted', 5)
+            rt.wait_for(r'accepting effort_command from \(empty frame_id\)', 5)
+            got = w2.until(lambda s: len(s) >= 4, 60, 'four lockstep states paced by the publisher')
+            assert [t for t, *_ in got] == [k * 1_000_000 for k in range(len(got))]
+            assert all(e == want for _, e, _ in got[1:]), got[:3]
+            end = time.monotonic() + 30
+            while time.monotonic() < end and not any('commands_from:(empty frame_id)' in v and
+                                                     'real_time_factor_window_s' in v for _, v in diag):
+                time.sleep(0.05)
+            periodic = [v for m, v in diag if 'real_time_factor_window_s' in v]     # the periodic statuses
+            assert periodic, diag[-3:]
+            v = periodic[-1]
+            assert int(v['commands_from:(empty frame_id)']) >= 1 and v['controller'] == '(unbound: any publisher)'
+            assert re.fullmatch(r'\d+(\.\d{1,4})?(e[-+]\d+)?', v['real_time_factor']), v['real_time_factor']
+            assert len(v['real_time_factor'].replace('.', '').lstrip('0')) <= 4 and 'real_time_factor_window_s' in v
+            for p in procs[2:]:
+                p.sigint(group=True)
+                p.wait(30)
+            rt.sigint(group=True)
+            assert rt.wait(30) == 0, rt.text()[-2000:]
+            m = re.search(r'stopped \(running, by SIGINT/SIGTERM\) at t = [\d.]+ s: (\d+) steps .* unbound (\d+) from '
+                          r'\(empty frame_id\) \((\d+)\)', rt.text())
+            assert m and int(m.group(1)) > 0 and m.group(2) == m.group(3) and int(m.group(2)) >= 5, rt.text()[-2000:]
+        finally:
+            for p in procs:
+                p.stop()
+            close_diag()
+            w1.close()
+            w2.close()
+
+
+def test_use_sim_time_on_a_plant_is_refused_and_help_is_printed(ros2_ws, ros_domain):
+    """`-p use_sim_time:=true` on a plant: one line naming the parameter, exit 2 (it hung
+    silently); `--ros-args --help`: the node's parameters, exit 0 (it printed an error); `ros2 run
+    admt_ros admt-ros warmup NAME` compiles (or loads) the kernels of a scenario and says so."""
+    r = ros2_ws.run(guide('ros2 run admt_ros continuum_plant --ros-args -p use_sim_time:=true'), ros_domain,
+                    check=False, timeout=120)
+    lines = [ln for ln in r.stdout.splitlines() if ln.strip() and not ln.startswith('[ros2run]')]
+    assert r.returncode == 2 and lines[-1].startswith("continuum_plant: error: parameter 'use_sim_time': a plant is "
+                                                      'the clock'), r.stdout
+    r = ros2_ws.run(guide('ros2 run admt_ros continuum_plant --ros-args --help'), ros_domain, timeout=120)
+    assert r.stdout.startswith('usage: ros2 run admt_ros continuum_plant') and \
+        "time_mode (default 'lockstep'; one of 'lockstep', 'realtime')" in r.stdout and \
+        'mass (default [' in r.stdout, r.stdout[:2000]
+    r = ros2_ws.run('ros2 run admt_ros admt-ros warmup continuum_circle_smbsc', ros_domain, timeout=300)
+    assert 'compiling the numba kernels of 1 scenarios' in r.stdout and 'continuum_circle_smbsc: ' in r.stdout

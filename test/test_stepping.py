@@ -57,6 +57,7 @@ def test_stepping_module_imports_no_rclpy():
 # ---------------------------------------------------------------------------- lockstep
 def test_lockstep_steps_on_the_command_for_t_k_and_counts_stale_ones():
     h = Harness(lockstep=True, wait_cmd=True)
+    h.s.controller_bound = True                                       # a controller answers each state
     s = h.started()
     assert h.schedules == [None] and s.state == 'running'          # nothing to drive: commands step it
     s.on_command(0, np.array([1.0, 2.0]))
@@ -68,6 +69,18 @@ def test_lockstep_steps_on_the_command_for_t_k_and_counts_stale_ones():
     assert s.k == 2 and s.counts['steps'] == 2
     h.clock.t += 100.0                                                # wall time alone never steps lockstep
     assert s.poll() == 0.1 and s.k == 2
+
+
+def test_lockstep_without_a_bound_controller_steps_once_per_command_whatever_its_stamp():
+    """`ros2 topic pub -r 10` (stamp 0, no ~/ready): each command steps the plant once."""
+    h = Harness(lockstep=True, wait_cmd=True)
+    s = h.started()
+    for i in range(3):
+        s.on_command(0, np.array([1.0, float(i)]))
+    assert s.k == 3 and s.counts['stale_commands'] == 0 and [u[1] for _, u in h.steps] == [0.0, 1.0, 2.0]
+    s.pause()
+    s.on_command(0, np.array([5.0, 5.0]))                            # paused: kept for ~/step or resume
+    assert s.k == 3 and s.step_once() == 'stepped' and s.k == 4
 
 
 def test_lockstep_pause_keeps_the_command_and_step_uses_it():

@@ -210,6 +210,7 @@ class NameGuard:
         self.fqn = node.get_fully_qualified_name()
         self.me = (_process_start_ns(), socket.gethostname(), os.getpid(), next(_SERIAL))
         self._seen = set()
+        self.announced = set()       # every fqn an admt_ros node announced (ours, not a hand publisher)
         self._dup_since = None
         latched = dict(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                        history=HistoryPolicy.KEEP_LAST)
@@ -239,6 +240,7 @@ class NameGuard:
         except (ValueError, KeyError, TypeError):
             return self.node.get_logger().warn(f'ignored a malformed announcement on {STARTS_TOPIC}: '
                                                f'{msg.data[:80]!r}')
+        self.announced.add(fqn)
         if fqn != self.fqn or other == self.me or other in self._seen or self.refused:
             return
         self._seen.add(other)

@@ -1,9 +1,14 @@
 """Generic plant node: wraps any registered PlantModel (docs/conventions.md, "The plant node").
 
-Start-up handshake: wait for the subscribers the harness asked for and, when it drives a
-controller, bind one: the publisher of effort_command whose ``~/ready`` (std_srvs/Trigger)
-answers success with its own name (or, for a controller without ``~/ready``, the first
-publisher once discovery has settled). Then publish the state at t = 0 once.
+Start-up handshake: wait for the subscribers the harness asked for and, when it waits for
+commands, for a publisher of effort_command. One whose ``~/ready`` (std_srvs/Trigger) answers
+success with its own name is bound (the fast path: its commands decode at fixed offsets and, in
+lockstep, answer the state they are stamped with); so is, once discovery has settled, one without
+``~/ready`` that subscribes joint_states (a controller of another package). A publisher that is
+neither (``ros2 topic pub``, a joystick node) starts the plant unbound: then every publisher's
+command is accepted and counted per publisher (its header.frame_id), in realtime as the latest
+command, in lockstep stepping the plant once each (docs/conventions.md, "Commands"). Then publish
+the state at t = 0 once.
 
 lockstep: each state t_k is published once; the bound controller's command stamped t_k steps
 the plant to t_{k+1}. realtime: step k runs at wall start + k dt / real_time_factor with the
@@ -37,10 +42,15 @@ from ..core.node_params import PLANT_NODE_PARAMS, PLANT_RUNTIME
 from ..core.params import ParameterError, coerce, validate
 from ..core.sim import dt_to_ns
 from . import msgs
-from .node_util import NameGuard, Throttle, declare, kind_main, params_result, refuse_undeclared
+from .node_util import JitNotice, NameGuard, Throttle, declare, kind_main, params_result, refuse_undeclared
 from .stepping import REALTIME_GRACE_S, Stepper  # noqa: F401 (REALTIME_GRACE_S: re-exported)
 #: wall time a publisher of effort_command without ~/ready is given to match before it is bound
 BIND_SETTLE_S = 0.5
+#: wall time a publisher that is no controller (no ~/ready, no joint_states subscription, not an
+#: announced admt_ros node) is given before the plant starts unbound, driven by any publisher
+UNBOUND_SETTLE_S = 1.0
+SIM_TIME_REFUSAL = ('a plant is the clock: it publishes /clock from its own simulation time, so it cannot wait for '
+                    'one; leave use_sim_time false on plants (set it on the nodes that follow the plant)')
 
 
 class PlantNode(Node):
@@ -48,6 +58,8 @@ class PlantNode(Node):
         name = node_name or f'{kind}_plant'
         super().__init__(name, namespace=namespace if namespace is not None else f'/{kind}', **node_kw)
         self._guard = NameGuard(self, self._refuse)   # first: see NameGuard.configure
+        if self.get_parameter('use_sim_time').value:
+            raise ParameterError('use_sim_time', SIM_TIME_REFUSAL)
         cls = registry.plant_class(kind)
         raw = declare(self, [p for p in PLANT_NODE_PARAMS if p.name not in PLANT_RUNTIME], read_only=True)
         raw.update(declare(self, [p for p in PLANT_NODE_PARAMS if p.name in PLANT_RUNTIME], read_only=False))
@@ -75,10 +87,11 @@ class PlantNode(Node):
         self.x0 = np.array(m.initial_state(), float)
         self.x = self.x0.copy()
         try:    # warm up (compiled kernels load on first call); the results are discarded
-            m.step(0.0, self.x0.copy(), np.zeros(len(m.input_names)), self.dt)
-            m.outputs(0.0, self.x0)
-            m.markers(0.0, self.x0)
-            m.diagnostics(0.0, self.x0)
+            with JitNotice(self.get_logger()):
+                m.step(0.0, self.x0.copy(), np.zeros(len(m.input_names)), self.dt)
+                m.outputs(0.0, self.x0)
+                m.markers(0.0, self.x0)
+                m.diagnostics(0.0, self.x0)
         except ModelError:
             pass
         self.stepper = Stepper(self.cfg, dt_ns=self.dt_ns, n_inputs=nu, lockstep=self.lockstep,
@@ -95,6 +108,13 @@ class PlantNode(Node):
         self.episode = 0
         self.counts = self.stepper.counts
         self._foreign_senders = {}
+        self.unbound = False                # started without a controller: any publisher's command counts
+        self._senders = {}                  # unbound: commands accepted per publisher (header.frame_id)
+        self.counts['unbound_commands'] = 0
+        self._paused_at = None              # wall time of the last pause (None: not paused)
+        self._paused_s = 0.0                # wall time paused since the first step
+        self._window = None                 # (wall, steps, paused_s) at the last periodic /diagnostics
+        self._closed = False
         self._warn = {k: Throttle(2.0) for k in ('reject', 'foreign', 'late', 'nocmd', 'wait', 'held')}
         self._faults_logged = set()         # model faults ('fault:' diagnostics) already logged
         self._w_first = self._w_last = None
@@ -173,7 +193,7 @@ class PlantNode(Node):
     def _subscribers_ready(self):
         """None when the required subscribers have matched, else what is missing."""
         need = self.cfg['wait_for_subscribers']
-        if self.wait_cmd:
+        if self.wait_cmd and not self.unbound:
             need = max(need, 1)             # the controller reads joint_states
         n = self.pub_js.get_subscription_count()
         if n < need:
@@ -233,6 +253,8 @@ class PlantNode(Node):
                         for i in self.get_subscriptions_info_by_topic(self.pub_js.topic_name)}
                 if fqn in subs:
                     return self._bind(fqn, 'none')
+                if fqn not in self._guard.announced and now - c['seen'] >= UNBOUND_SETTLE_S:
+                    return self._start_unbound(fqns)
         why = '; '.join(f'{f}: {c["why"]}' for f, c in self._cands.items() if c.get('why'))
         return f'a ready controller among {", ".join(fqns)}' + (f' ({why})' if why else '')
 
@@ -254,6 +276,21 @@ class PlantNode(Node):
         lengths = {'position': (len(names), 0, 0), 'velocity': (0, len(names), 0)}.get(self.field, (0, 0, len(names)))
         self._cmd_codec = msgs.JointStateCodec(names, fqn, lengths)
         self._cmd_slot = {'position': 1, 'velocity': 2}.get(self.field, 3)
+        return None
+
+    def _start_unbound(self, fqns):
+        """No controller among the publishers: any publisher's command drives the plant."""
+        self._say_hello()
+        self.unbound = True
+        for c in self._cands.values():
+            if c['client'] is not None:
+                self.destroy_client(c['client'])
+        self._cands = {}
+        how = ('each command steps the plant once' if self.lockstep else
+               f"the latest command is applied, zero effort after {self.cfg['command_timeout']:g} s without one")
+        self.get_logger().info(f'no controller among the publishers of {self.sub_cmd.topic_name} ({", ".join(fqns)}; '
+                               f'none offers ~/ready or reads joint_states): starting unbound, commands from any '
+                               f'publisher are accepted ({how})')
         return None
 
     def _startup_line(self):
@@ -291,9 +328,11 @@ class PlantNode(Node):
     def _try_start(self):
         if self.state != 'waiting':
             return
-        missing = self._subscribers_ready()
-        if missing is None and self.wait_cmd and self.bound is None:
-            missing = self._find_controller()
+        missing = None
+        if self.wait_cmd and self.bound is None and not self.unbound:
+            missing = self._find_controller()       # first: an unbound start needs no joint_states reader
+        if missing is None:
+            missing = self._subscribers_ready()
         if missing is not None:
             return self._log_wait(missing) if self._hello else None
         self._start_timer.cancel()
@@ -311,6 +350,9 @@ class PlantNode(Node):
     def _start(self):
         self._say_hello()
         self.stepper.start(paused=self._start_paused)
+        self._window = (time.monotonic(), self.counts['steps'], 0.0)
+        if self._start_paused:
+            self._paused_at = time.monotonic()
         self._refresh_live()
         self._watch_timer = self.create_timer(0.1, self._watch)
         if self.cfg['diagnostics_period'] > 0:
@@ -400,9 +442,10 @@ class PlantNode(Node):
         v = {'steps': c['steps'], 't': self.t_ns * 1e-9, 'episode': self.episode}
         if self._w_first is not None and self._w_last > self._w_first and c['steps'] > 1:
             span = self._w_last - self._w_first
+            running = max(span - self._paused_total(self._w_last), 1e-9)    # paused time left out
             v['wall_s'] = span
-            v['steps_per_s'] = (c['steps'] - 1) / span
-            v['real_time_factor'] = (c['steps'] - 1) * self.dt / span
+            v['steps_per_s'] = (c['steps'] - 1) / running
+            v['real_time_factor'] = _sig((c['steps'] - 1) * self.dt / running)
             v['first_step_wall'] = self._w_first_epoch
             # the plant process's CPU time per step (all its threads: DDS included), first to last step
             v['cpu_per_step_s'] = (self._c_last - self._c_first) / (c['steps'] - 1)
@@ -416,7 +459,11 @@ class PlantNode(Node):
         for key in ('late_steps', 'late_steps_after_grace', 'held_commands', 'rejected_commands',
                     'foreign_commands', 'stale_commands', 'resets'):
             v[key] = c[key]
-        v['controller'] = self.bound or ''
+        v['controller'] = self.bound or ('(unbound: any publisher)' if self.unbound else '')
+        if self.unbound:
+            v['unbound_commands'] = c['unbound_commands']
+            for who, n in self._senders.items():
+                v[f'commands_from:{who}'] = n
         for topic, n in self.published.items():
             v[f'published:{topic}'] = n
         return v
@@ -425,6 +472,8 @@ class PlantNode(Node):
         vals = self.stats()
         if extra:
             vals.update(extra)
+            for k in [k for k, v in extra.items() if v is None]:
+                del vals[k]
         try:
             vals.update(self.model.diagnostics(self.t_ns * 1e-9, self.x))
         except Exception:  # noqa: BLE001  diagnostics must never stop the plant
@@ -446,6 +495,24 @@ class PlantNode(Node):
         self.pub_diag.publish(msgs.diagnostic_array(self.t_ns, f'{self.get_name()}: {self.kind} plant',
                                                     self.get_fully_qualified_name(), level, message, vals))
 
+    def _paused_total(self, now) -> float:
+        """Wall time paused since the first step, up to ``now``."""
+        return self._paused_s + (max(0.0, now - self._paused_at) if self._paused_at is not None else 0.0)
+
+    def _windowed_rate(self) -> dict:
+        """The real-time factor over the wall time since the last periodic status, paused time left
+        out (the final status has the one over the whole run)."""
+        now, steps = time.monotonic(), self.counts['steps']
+        paused = self._paused_total(now)
+        prev, self._window = self._window, (now, steps, paused)
+        if prev is None or steps < prev[1]:
+            return {}
+        running = (now - prev[0]) - (paused - prev[2])
+        if running <= 1e-3:
+            return {}
+        return {'real_time_factor': _sig((steps - prev[1]) * self.dt / running),
+                'real_time_factor_window_s': round(now - prev[0], 3)}
+
     def _periodic_diagnostics(self):
         if self.state == 'done':
             return
@@ -457,23 +524,43 @@ class PlantNode(Node):
             level, text = DiagnosticStatus.WARN, f'no command for {time.monotonic() - st.progress_wall:.1f} s'
         elif self.state == 'running' and st.timed_out():
             level, text = DiagnosticStatus.WARN, 'no command: applying zero effort'
-        self._diagnostics(level, text)
+        extra = self._windowed_rate()
+        if 'real_time_factor' not in extra:
+            extra = {'real_time_factor': None}      # paused all the window: no figure (not the lifetime one)
+        self._diagnostics(level, text, extra)
 
-    def _finish(self):
-        self._stop_stepping()
-        self._diagnostics(DiagnosticStatus.OK, 'finished')
+    def _summary(self) -> str:
         s = self.stats()
         c = self.counts
         rate = (f'{s["steps_per_s"]:.0f} steps/s, real-time factor {s["real_time_factor"]:.3g}'
                 if 'steps_per_s' in s else 'rate n/a')
-        self.get_logger().info(
-            f'finished: {c["steps"]} steps to t = {s["t"]:.6g} s ({s.get("wall_s", 0.0):.3f} s wall, {rate}), '
-            f'late steps {c["late_steps"]}' + (f' (worst {1e3 * self.stepper.max_late:.3g} ms late), held commands '
-                                                f'{c["held_commands"]}' if not self.lockstep else '') +
-            f', commands rejected {c["rejected_commands"]}, foreign '
-            f'{c["foreign_commands"]}, stale {c["stale_commands"]}')
+        text = (f'{c["steps"]} steps to t = {s["t"]:.6g} s ({s.get("wall_s", 0.0):.3f} s wall, {rate}), '
+                f'late steps {c["late_steps"]}' + (f' (worst {1e3 * self.stepper.max_late:.3g} ms late), held commands '
+                                                    f'{c["held_commands"]}' if not self.lockstep else '') +
+                f', commands rejected {c["rejected_commands"]}, foreign '
+                f'{c["foreign_commands"]}, stale {c["stale_commands"]}')
+        if self.unbound:
+            text += (f', unbound {c["unbound_commands"]} from ' +
+                     (', '.join(f'{w} ({n})' for w, n in self._senders.items()) or 'nobody'))
+        return text
+
+    def _finish(self):
+        self._stop_stepping()
+        self._diagnostics(DiagnosticStatus.OK, 'finished')
+        self.get_logger().info(f'finished: {self._summary()}')
         if self.cfg['exit_on_end']:
             self.finished = True
+
+    def close(self):
+        """run_node, after the loop: a plant stopped before its end (SIGINT/SIGTERM, Ctrl-C in
+        ros2 launch) still reports what it did, in a last status and log line."""
+        if self._closed or self.refusal is not None or self.error is not None or self.state == 'done':
+            return
+        self._closed = True
+        was = self.state
+        self._stop_stepping()
+        self._diagnostics(DiagnosticStatus.OK, 'stopped')
+        self.get_logger().info(f'stopped ({was}, by SIGINT/SIGTERM) at t = {self.t_ns * 1e-9:.6g} s: {self._summary()}')
 
     def _fail(self, text, code=3):
         self.error = text
@@ -503,6 +590,10 @@ class PlantNode(Node):
             self._w_first = now
             self._w_first_epoch = time.time()
             self._c_first = time.process_time()
+            # paused time counts from the first step on (a paused start is no part of the run)
+            self._paused_s = 0.0
+            self._paused_at = now if self._paused_at is not None else None
+            self._window = (now, self.counts['steps'], 0.0)
         self._w_last = now
         self._c_last = time.process_time()
         self.u_applied = u
@@ -585,7 +676,19 @@ class PlantNode(Node):
             if u is None:
                 return
             t_ns = msgs.stamp_ns(msg.header.stamp)
+            if self.bound is None:
+                self._count_sender(frame)
         self.stepper.on_command(t_ns, u)
+
+    def _count_sender(self, frame):
+        """A command accepted with no controller bound, counted per publisher (header.frame_id)."""
+        who = frame or '(empty frame_id)'
+        n = self._senders.get(who, 0)
+        self._senders[who] = n + 1
+        self.counts['unbound_commands'] += 1
+        if n == 0:
+            self.get_logger().info(f'accepting effort_command from {who} (no controller bound: commands from any '
+                                   f'publisher drive this plant; {len(self._senders)} publisher(s) so far)')
 
     def poll(self) -> float:
         """run_node's spin loop calls this before every wait: realtime, it runs the steps that are
@@ -607,13 +710,15 @@ class PlantNode(Node):
         if waited is None:
             return
         gone = self.bound is not None and self.bound not in self.get_fully_qualified_node_names()
-        who = f'controller {self.bound}' + (' has left the graph' if gone else ' is still on the graph')
+        who = (f'controller {self.bound}' + (' has left the graph' if gone else ' is still on the graph')
+               if self.bound is not None else 'no controller bound: each command from any publisher steps it once')
         if not self.stepper.no_cmd:
             self.stepper.no_cmd = True
             self._diagnostics(DiagnosticStatus.WARN, f'no command for {waited:.1f} s ({who})')
         if self._warn['nocmd']():
             self.get_logger().warning(f'no effort_command for {waited:.1f} s (waiting for the command stamped '
-                                      f't={self.t_ns * 1e-9:.6f} s; {who})')
+                                      f't={self.t_ns * 1e-9:.6f} s; {who})' if self.bound is not None else
+                                      f'no effort_command for {waited:.1f} s at t={self.t_ns * 1e-9:.6f} s ({who})')
         lt = self.cfg['lockstep_timeout']
         if lt > 0 and waited > lt:
             self._fail(f'no effort_command for {waited:.1f} s (lockstep_timeout {lt:g} s; {who}); stopped at '
@@ -655,9 +760,13 @@ class PlantNode(Node):
         t = self.t_ns * 1e-9
         if req.data and self.state == 'running':
             self.stepper.pause()
+            self._paused_at = time.monotonic()
             self.get_logger().info(f'paused at t = {t:.6g} s')
             self._diagnostics(DiagnosticStatus.OK, 'paused')
         elif not req.data and self.state == 'paused':
+            if self._paused_at is not None:
+                self._paused_s += time.monotonic() - self._paused_at
+                self._paused_at = None
             self.get_logger().info(f'resumed at t = {t:.6g} s')
             self._diagnostics(DiagnosticStatus.OK, 'resumed')
             self.stepper.resume()
@@ -681,6 +790,8 @@ class PlantNode(Node):
         new = {}
         spec = {p.name: p for p in PLANT_NODE_PARAMS}
         for prm in params:
+            if prm.name == 'use_sim_time' and prm.value:
+                return params_result(f"parameter 'use_sim_time': {SIM_TIME_REFUSAL}")
             if prm.name not in PLANT_RUNTIME:
                 continue            # read-only ones are refused by rclpy before this callback
             try:
@@ -702,3 +813,8 @@ def main(kind: str, argv=None) -> int:
     return kind_main(kind, 'plant', registry.plant_class, PlantNode, argv, help_sections=lambda: [
         ('node parameters', PLANT_NODE_PARAMS, ''),
         (f'{kind} model parameters (read-only)', registry.plant_class(kind).PARAMS, '')])
+
+
+def _sig(v: float) -> float:
+    """A rate for /diagnostics and the summary: 4 significant digits (4.084, not 4.0840000000000005)."""
+    return float(f'{v:.4g}')

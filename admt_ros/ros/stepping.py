@@ -11,7 +11,10 @@ lines). The clock is any callable returning seconds (``time.monotonic``; a fake 
 Modes (docs/conventions.md, "Time"):
 
 * lockstep with a controller: a command stamped t_k steps the plant to t_{k+1}; any other
-  stamp is stale (counted). While paused the command is kept, and ``~/step`` uses it.
+  stamp is stale (counted). While paused the command is kept, and ``~/step`` uses it. Waiting
+  for commands with no controller bound (``controller_bound`` False: the commands come from
+  publishers without the ``~/ready`` handshake), each command steps the plant once, whatever
+  its stamp: the publisher paces the plant.
 * lockstep without one: free run, as fast as the node's loop calls :meth:`free_run`.
 * realtime: step k is due at start + (k + 1) dt / real_time_factor, with the latest command.
   With a bound controller a due step waits, up to ``command_wait`` periods from the last step,
@@ -148,7 +151,9 @@ class Stepper:
             self.counts['stale_commands'] += 1
             return
         if self.stepping_on_commands:
-            if t_ns != self.t_ns:
+            # a bound controller answers the state t_k with the stamp t_k; without one (a hand-held
+            # `ros2 topic pub`, any node) each command steps once, whatever its stamp
+            if self.controller_bound and t_ns != self.t_ns:
                 self.counts['stale_commands'] += 1
                 return
             self.u = u
