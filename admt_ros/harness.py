@@ -47,6 +47,8 @@ _HELD = set()               # domains this process holds the lock of
 #: wall time the harness gives discovery before the plant may start (it checks the domain for
 #: other admt_ros nodes from then until the plant has started, and once more at the end)
 DISCOVERY_SETTLE_S = 1.0
+#: wall time the harness watches discovery before it starts any node (_precheck)
+PRECHECK_S = 0.5
 #: bounded waits at the end of a run (wall seconds)
 END_WAIT_S = 5.0
 
@@ -450,7 +452,9 @@ class _Run:
             return
         self._last_check = now
         ours = collections.Counter([n.fqn for n in self.nodes] + [self.node.get_fully_qualified_name()])
-        admt = graph_mod.admt_node_names()
+        # another harness's own node only observes (a second `admt-ros run` refused by its
+        # pre-check leaves one for a moment): it must not abort this run
+        admt = graph_mod.admt_node_names() - {'admt_harness'}
         foreign = sorted(f for f, n in names.items() if f.rsplit('/', 1)[-1] in admt and n > ours.get(f, 0))
         if foreign:
             self.conflict = (f'ROS_DOMAIN_ID {self.domain} already has admt_ros nodes running: {", ".join(foreign)}; '
@@ -461,6 +465,23 @@ class _Run:
         if self.observer is None and self.spec is not None and mine:
             topics = list(self.spec.topics) if self.collect == 'all' else ['/diagnostics']
             self.observer = _Observer(self.node, self.spec, topics)
+
+    def _precheck(self):
+        """Before any node starts: the domain, as DDS discovery shows it, must hold no admt_ros
+        node (the /tmp domain locks only see runs that share this /tmp: a second graph run from
+        another container or TMPDIR used to start, and abort the first). Waits
+        PRECHECK_S for discovery; a graph found later still aborts with the same error."""
+        end = time.monotonic() + PRECHECK_S
+        admt = graph_mod.admt_node_names() - {'admt_harness'}
+        while True:
+            found = sorted(f for f in self.node.get_fully_qualified_node_names() if f.rsplit('/', 1)[-1] in admt)
+            if found:
+                self.conflict = (f'ROS_DOMAIN_ID {self.domain} already has admt_ros nodes running: '
+                                 f'{", ".join(found)}; stop them or choose another --domain-id (nothing was started)')
+                raise GraphConflict(self.conflict)
+            if time.monotonic() >= end:
+                return
+            self.spin(0.05)
 
     def spin(self, sec=0.02):
         self.ex.spin_once(timeout_sec=sec)
@@ -536,6 +557,7 @@ class _InProcess(_Run):
         spec = self._build()
         self.nodes = spec.nodes
         self._open()
+        self._precheck()
         self.t0_node = time.monotonic()
         nodes = []
         try:
@@ -661,9 +683,10 @@ class _Subprocess(_Run):
         err = None
         timer = None
         try:
+            self._open()
+            self._precheck()
             for ns in self.nodes:
                 start(ns)
-            self._open()
             self.t0_node = time.monotonic()
             timer = self.node.create_timer(0.1, poll)
             spec = self._build()
