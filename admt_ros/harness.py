@@ -345,6 +345,7 @@ class HarnessResult:
     plant_exit: int | None = None                          # the plant's exit status (subprocess) / exit_code
     viewer_stats: dict = field(default_factory=dict)       # the foxglove_server's 'finished' status values
     foreign_commands_seen: int = 0                         # command-topic messages not from the bound controller
+    stray_publishers: list = field(default_factory=list)   # other nodes publishing on the command topic
 
 
 def _params_list(d: dict):
@@ -403,6 +404,7 @@ class _Run:
         self.node = None
         self.conflict = None
         self._last_check = 0.0
+        self.stray_publishers: set = set()
 
     def _build(self):
         """The full graph (imports the plant model: its topics, names)."""
@@ -462,9 +464,23 @@ class _Run:
             if final:
                 self.conflict += ' (they were discovered during the run: its results are not trustworthy)'
             raise GraphConflict(self.conflict)
+        self._watch_command_publishers()
         if self.observer is None and self.spec is not None and mine:
             topics = list(self.spec.topics) if self.collect == 'all' else ['/diagnostics']
             self.observer = _Observer(self.node, self.spec, topics)
+
+    def _watch_command_publishers(self):
+        """Every publisher on <ns>/effort_command that is not the bound controller (a stray,
+        or a node impersonating it by copying its frame_id): named in the result and warned
+        about by `admt-ros run` (its commands are also left out of the signals)."""
+        spec = self.spec
+        if spec is None or spec.controller is None:
+            return
+        with contextlib.suppress(Exception):
+            for i in self.node.get_publishers_info_by_topic(f'{spec.ns}/effort_command'):
+                fqn = f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                if fqn != spec.controller.fqn and '_NODE_NAME_UNKNOWN_' not in fqn:
+                    self.stray_publishers.add(fqn)
 
     def _precheck(self):
         """Before any node starts: the domain, as DDS discovery shows it, must hold no admt_ros
@@ -525,7 +541,8 @@ class _Run:
                              startup_s=float(first) - self.t0_epoch if first else None,
                              first_step_wall=float(first) if first else None, plant_exit=plant_exit,
                              viewer_stats=_typed((obs.final('/foxglove_server') if obs is not None else None) or {}),
-                             foreign_commands_seen=foreign_commands(spec, messages))
+                             foreign_commands_seen=foreign_commands(spec, messages),
+                             stray_publishers=sorted(self.stray_publishers))
 
     def _wait_collected(self):
         """Without a recorder: wait (bounded) until the observer holds what was reported."""

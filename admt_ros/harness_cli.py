@@ -50,6 +50,7 @@ def summarize(s, args, res) -> dict:
                'max_lateness_s': ps.get('max_lateness_s'), 'held_commands': ps.get('held_commands'),
                'rejected_commands': ps.get('rejected_commands'), 'foreign_commands': ps.get('foreign_commands'),
                'foreign_commands_seen': getattr(res, 'foreign_commands_seen', 0),
+               'stray_publishers': list(getattr(res, 'stray_publishers', []) or []),
                'stale_commands': ps.get('stale_commands'),
                'plant_error': res.plant_error, 'returncodes': res.returncodes,
                'topics': dict(res.received), 'topics_source': 'bag' if res.record_dir else 'collected',
@@ -195,6 +196,11 @@ def run(args) -> int:
     for t, c in sorted(res.received.items()):
         rep = res.expected.get(t)
         print(f'  {t}: {c}' + (f' (reported published: {rep})' if rep is not None and rep != c else ''))
+    strays = getattr(res, 'stray_publishers', []) or []
+    if strays:
+        print(f'admt-ros run: warning: {", ".join(strays)} also published on {res.spec.ns}/effort_command '
+              f'(the bound controller is {res.spec.controller.fqn}); their commands are not in the signals',
+              file=sys.stderr)
     stray = max(getattr(res, 'foreign_commands_seen', 0) or 0, summary.get('foreign_commands') or 0)
     if stray:
         print(f'admt-ros run: warning: {stray} commands on {res.spec.ns}/effort_command did not come from the '
