@@ -41,8 +41,13 @@ def kind_of(path: str) -> str:
     from .core.scenario import load_yaml_file
     try:
         data = load_yaml_file(p, 'FILE')     # bounded: the loaders report what is wrong
-    except ParameterError:
-        return 'scenario'
+    except ParameterError:                   # guess from the bytes: the study loader then says why
+        try:
+            with open(p, 'rb') as fh:
+                head = fh.read(1 << 16)
+        except OSError:
+            return 'scenario'
+        return 'study' if b'plant:' not in head and (b'grid:' in head or b'function:' in head) else 'scenario'
     if isinstance(data, dict) and 'plant' not in data and ({'grid', 'metrics', 'function'} & set(map(str, data))):
         return 'study'
     return 'scenario'

@@ -1,4 +1,5 @@
-"""Issue 21's hostile-input campaign over the bag tools: every case of test/hostile_cases.py
+"""Issue 21's hostile-input campaign over the bag tools (and, with ``admt-ros validate``, the
+scenario and study files of ``CONFIG_CASES``): every case of test/hostile_cases.py
 through ``bag info``, ``bag convert``, ``analyze``, the replay reading path
 (``BagReader.messages``) and ``bag reindex``, each in its own interpreter under a timeout,
 its peak RSS from wait4. Prints one JSON line per run and the table of outcomes::
@@ -14,6 +15,7 @@ called damaged), clean error (a non-zero exit with one line), ok.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import shutil
@@ -157,12 +159,78 @@ def classify(tool, res, expect, flag, input_bytes, family=''):
 COLS = ('clean errors', 'tracebacks', 'hangs', 'memory blow-ups', 'silent wrong', 'data lost', 'ok')
 
 
+def run_config(hc, work, table, timeout):
+    """Scenario and study files: ``admt-ros validate FILE`` on each (what `run` and `sweep`
+    load first). A case wanting an error must give one line and a non-zero exit."""
+    root = HERE.parent
+    for name, (family, want, build) in hc.CONFIG_CASES.items():
+        fam = table.setdefault(family, {'cases': 0, 'runs': 0, **{c: 0 for c in COLS}})
+        fam['cases'] += 1
+        fam['runs'] += 1
+        d = work / f'cfg_{name}'
+        d.mkdir(parents=True)
+        f = d / ('study.yaml' if family.startswith('sweep') else 'scenario.yaml')
+        if build is None:
+            os.mkfifo(f)
+        else:
+            f.write_bytes(build(root))
+        res = run_cmd(['validate', str(f)], timeout)
+        size = f.stat().st_size if f.is_file() else 0
+        if res['timeout']:
+            out = 'hangs'
+        elif res['traceback']:
+            out = 'tracebacks'
+        elif res['rss_mb'] > 2 * size / (1 << 20) + 200:
+            out = 'memory blow-ups'
+        elif want == 'ok':
+            out = 'ok' if res['rc'] == 0 else 'silent wrong'
+        elif res['rc'] == 0:
+            out = 'silent wrong'
+        else:
+            out = 'clean errors' if res['err_lines'] == 1 else 'tracebacks'
+        if os.path.exists('/tmp/admt21_campaign_pwned'):
+            os.unlink('/tmp/admt21_campaign_pwned')
+            out = 'silent wrong'
+        fam[out] += 1
+        print(json.dumps({'case': name, 'family': family, 'tool': 'validate', 'outcome': out, **res}), flush=True)
+        shutil.rmtree(d, ignore_errors=True)
+
+
+def run_cmd(args, timeout):
+    """``admt-ros ARGS`` in its own interpreter: rc, peak RSS (wait4), lines of stderr."""
+    code = 'import sys; from admt_ros.cli import main; sys.exit(main(sys.argv[1:]))'
+    p = subprocess.Popen([sys.executable, '-c', code] + args, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         env={**os.environ, 'MPLBACKEND': 'Agg'}, start_new_session=True)
+    timed_out = []
+
+    def kill():
+        timed_out.append(1)
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(p.pid, signal.SIGKILL)
+    timer = threading.Timer(timeout, kill)
+    timer.start()
+    outs = []
+    reader = threading.Thread(target=lambda: outs.append((p.stdout.read(), p.stderr.read())))
+    reader.start()
+    t0 = time.monotonic()
+    _, status, ru = os.wait4(p.pid, 0)
+    timer.cancel()
+    reader.join()
+    err = outs[0][1].decode(errors='replace')
+    rc = os.waitstatus_to_exitcode(status)
+    lines = [ln for ln in err.strip().splitlines() if ln.strip()]
+    return {'rc': rc, 'timeout': bool(timed_out), 'traceback': 'Traceback' in err, 'err_lines': len(lines),
+            'rss_mb': round(ru.ru_maxrss / 1024, 1), 'seconds': round(time.monotonic() - t0, 2),
+            'stderr_tail': err.strip()[-300:]}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument('--timeout', type=float, default=30.0)
     ap.add_argument('--only', default=None, help='substring of case names')
     ap.add_argument('--tools', default=','.join(TOOLS))
     ap.add_argument('--keep', action='store_true')
+    ap.add_argument('--config', action='store_true', help='also the scenario/study files with --only')
     a = ap.parse_args(argv)
     sys.path.insert(0, str(HERE))
     import hostile_cases as hc
@@ -191,6 +259,8 @@ def main(argv=None):
     finally:
         if not a.keep:
             shutil.rmtree(work, ignore_errors=True)
+    if a.only is None or a.config:
+        run_config(hc, work, table, a.timeout)
     print()
     print('| family | cases (runs) | ' + ' | '.join(COLS) + ' |')
     print('|---|---|' + '---|' * len(COLS))

@@ -638,3 +638,54 @@ def case_metadata_fifo(d):
     f, b, pos, n = _std(d, meta=False)
     os.mkfifo(os.path.join(d, 'metadata.yaml'))
     return n
+
+
+# --------------------------------------------------------------------------- config files
+CONFIG_CASES: dict = {}        # name -> (family, 'error' | 'ok', file bytes builder(root))
+
+
+def _scn(root):
+    return (root / 'config' / 'scenarios' / 'continuum_circle_smbsc.yaml').read_text().replace(
+        'params_file: continuum.yaml', f'params_file: {root}/config/continuum.yaml').replace(
+        'params_file: smbsc.yaml', f'params_file: {root}/config/smbsc.yaml')
+
+
+def _anchor_bomb(levels=9):
+    return '\n'.join(['x0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1]'] + [
+        f'x{i}: &a{i} [' + ', '.join([f'*a{i - 1}'] * 9) + ']' for i in range(1, levels)]) + '\n'
+
+
+def _config(name, family, want):
+    def deco(fn):
+        CONFIG_CASES[name] = (family, want, fn)
+        return fn
+    return deco
+
+
+S, T = 'scenario YAML and params files', 'sweep study files'
+_config('anchor_bomb_plant_params', S, 'error')(
+    lambda r: (_anchor_bomb() + _scn(r).replace('  params:\n', '  params:\n    bomb: *a8\n')).encode())
+_config('extra_3000_deep_flow', S, 'error')(lambda r: (_scn(r) + 'extra: ' + '[' * 3000 + ']' * 3000 + '\n').encode())
+_config('extra_20000_deep_flow', S, 'error')(lambda r: (_scn(r) + 'extra: ' + '[' * 20000 + ']' * 20000 + '\n').encode())
+_config('extra_3000_deep_block', S, 'error')(
+    lambda r: (_scn(r) + 'extra:\n' + ''.join(' ' * (i + 1) + f'k{i}:\n' for i in range(3000))).encode())
+_config('array_2M', S, 'error')(lambda r: (_scn(r) + 'extra:\n  a: [' + ','.join(['1'] * 2_000_000) + ']\n').encode())
+_config('rtf_1e-300', S, 'error')(lambda r: _scn(r).replace(
+    'time: {mode: lockstep', 'time: {real_time_factor: 1.0e-300, mode: realtime').encode())
+_config('nan_gain', S, 'error')(lambda r: _scn(r).replace(
+    f'  params_file: {r}/config/smbsc.yaml', f'  params_file: {r}/config/smbsc.yaml\n  params: {{k1: .nan}}').encode())
+_config('gravity_1e1', S, 'ok')(lambda r: _scn(r).replace('    initial_position', '    gravity: 1e1\n    initial_position').encode())
+_config('non_utf8_scenario', S, 'error')(lambda r: _scn(r).encode() + b'extra: {a: "\xff"}\n')
+_config('scenario_is_a_fifo', S, 'error')(None)
+
+_ST = ('function: admt_ros.reproduce.train:sperling_cell\nmetrics: [samples]\nparams: {duration: 1.0}\n')
+_config('function_os_system', T, 'error')(
+    lambda r: b'function: os:system\nmetrics: [x]\ngrid: {cells: [{command: "touch /tmp/admt21_campaign_pwned"}]}\n')
+_config('study_non_utf8', T, 'error')(lambda r: (_ST + 'grid: {product: {speed: [10.0]}}\n').encode() + b'# \xff\n')
+_config('study_20000_deep', T, 'error')(lambda r: (_ST + 'grid: ' + '[' * 20000 + ']' * 20000 + '\n').encode())
+_config('study_linspace_1e9', T, 'error')(lambda r: (_ST + 'grid: {product: {speed: {linspace: [10, 100, 1e9]}}}\n').encode())
+_config('study_arange_1e12', T, 'error')(lambda r: (_ST + 'grid: {product: {speed: {arange: [0, 1e12, 1]}}}\n').encode())
+_config('study_grid_1e4x1e4', T, 'error')(lambda r: (_ST + 'grid: {product: {speed: {linspace: [10, 100, 10000]}, '
+                                                     'track_seed: {arange: [0, 9999, 1]}}}\n').encode())
+_config('study_anchor_bomb', T, 'error')(lambda r: (_anchor_bomb() + _ST + 'grid: {product: {speed: *a8}}\n').encode())
+_config('study_ok', T, 'ok')(lambda r: (_ST + 'grid: {product: {speed: [10.0, 20.0]}}\n').encode())
