@@ -330,7 +330,9 @@ class FoxgloveServer(Node):
         def fallback(p=p):           # a plant that never answers (busy or gone): defaults
             if p['pending']:
                 self._build_model(p, {}, f'defaults: {fqn} did not answer get_parameters')
-        threading.Timer(self.cfg['call_timeout'], fallback).start()
+        tmr = threading.Timer(self.cfg['call_timeout'], fallback)
+        tmr.daemon = True                # never holds the process at exit
+        tmr.start()
 
     def _build_model(self, p, vals, source):
         if not p['pending']:
@@ -403,7 +405,7 @@ class FoxgloveServer(Node):
         q = self._q
         while not self._stop:
             if not q:
-                time.sleep(0.002)
+                time.sleep(0.005)        # polled, as the recorder's writer: a wake-up per message costs more
                 continue
             topic, data, t_rx, frames = q.popleft()
             ch = self.channels.get(topic)
