@@ -28,4 +28,9 @@ def ros2_ws(tmp_path_factory):
     why = tools_missing()
     if why:
         pytest.skip(why)
-    return Workspace(tmp_path_factory.mktemp('colcon_ws')).build()
+    ws = Workspace(tmp_path_factory.mktemp('colcon_ws')).build()
+    yield ws
+    left = ws.daemons()
+    for pid in left:                  # started by these tests: stopped, then reported
+        os.kill(pid, 15)
+    assert not left, f'ros2 daemons left running by the ros2 tests (pids {left}): a verb ran without --no-daemon'

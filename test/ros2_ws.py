@@ -111,10 +111,25 @@ class Workspace:
         venv = str(BIN.parent)
         e['AMENT_PREFIX_PATH'] = os.pathsep.join([e.get('AMENT_PREFIX_PATH', ''), venv]).strip(os.pathsep)
         from admt_ros.harness import dds_env
-        e.update(dds_env(), PYTHONUNBUFFERED='1')
+        e.update(dds_env(), PYTHONUNBUFFERED='1', ADMT_ROS2_TEST_WS=str(self.root))
         e.pop('ROS_DOMAIN_ID', None)
         self.env = e
         return self
+
+    def daemons(self) -> list:
+        """pids of ros2 daemons started from this workspace's environment (a verb run without
+        --no-daemon spawns one, which outlives the test): there should be none."""
+        found = []
+        marker = f'ADMT_ROS2_TEST_WS={self.root}'.encode()
+        for d in Path('/proc').iterdir():
+            if not d.name.isdigit():
+                continue
+            try:
+                if b'ros2cli.daemon' in (d / 'cmdline').read_bytes() and marker in (d / 'environ').read_bytes():
+                    found.append(int(d.name))
+            except OSError:
+                continue
+        return found
 
     def environ(self, domain: int | None, **extra) -> dict:
         """The workspace's environment on ROS domain ``domain`` (None: no ROS_DOMAIN_ID, for

@@ -306,56 +306,52 @@ def test_param_set_dump_restart_and_services_on_a_hand_started_graph(ros2_ws, ro
         w.close()
 
 
-def test_topic_echo_and_hz_then_ctrl_c_ends_every_node(ros2_ws, ros_domain, tmp_path):
-    """A realtime launch (60 s, stopped long before): `ros2 topic echo --once` prints a joint
-    state and a /diagnostics status, `ros2 topic hz` reports a rate (its value is not checked:
-    timing goes to bench/), then SIGINT to `ros2 launch` alone (as Ctrl-C, which reaches only the
-    launch when it runs under a supervisor) ends every node it started, and the plant prints
-    its final summary."""
-    d = ros_domain
-    la = ros2_ws.start(guide(f'{LAUNCH} scenario:=continuum_circle_smbsc time_mode:=realtime'), d,
-                       tmp_path / 'launch.log')
-    try:
-        la.wait_for(r'started at t = 0 with controller', 120)
-        pids = launched_pids(la.text())
-        assert set(pids) == {'smbsc_controller-1', 'continuum_plant-2'}, pids
-        r = ros2_ws.run(guide('ros2 topic echo --once /continuum/joint_states'), d, timeout=60)
-        assert 'name:' in r.stdout and '- theta4' in r.stdout and 'position:' in r.stdout, r.stdout
-        r = ros2_ws.run(guide('ros2 topic echo --once /diagnostics'), d, timeout=60)
-        assert 'level:' in r.stdout and re.search(r"name: '(smbsc_controller|continuum_plant): ", r.stdout), r.stdout
-        hz = ros2_ws.start(guide('ros2 topic hz /continuum/joint_states'), d, tmp_path / 'hz.log')
+def test_topic_tools_ctrl_c_and_a_dying_node_on_two_launches(ros2_ws, tmp_path):
+    """Two launches at once, each on its own domain (their start-up overlaps).
+
+    A realtime launch (60 s, stopped long before): `ros2 topic echo --once` prints a joint state
+    and a /diagnostics status, `ros2 topic hz` reports a rate (its value is not checked: timing
+    goes to bench/), then SIGINT to `ros2 launch` alone (as Ctrl-C, which reaches only the launch
+    when it runs under a supervisor) ends every node it started, and the plant prints its summary.
+
+    A lockstep launch whose controller gets SIGKILL: ros2 launch names the node and how it died,
+    stops the plant and exits 1 (it exited 0 before, whatever its nodes did)."""
+    with ros_domain() as d, ros_domain() as d2:
+        la = ros2_ws.start(guide(f'{LAUNCH} scenario:=continuum_circle_smbsc time_mode:=realtime'), d,
+                           tmp_path / 'launch.log')
+        lk = ros2_ws.start(f'{LAUNCH} scenario:=continuum_circle_smbsc duration:=600', d2, tmp_path / 'killed.log')
         try:
-            hz.wait_for(r'average rate: \d+\.\d+', 60)
+            lk.wait_for(r'started at t = 0 with controller', 120)
+            killed = launched_pids(lk.text())
+            os.kill(killed['smbsc_controller-1'], signal.SIGKILL)
+            la.wait_for(r'started at t = 0 with controller', 120)
+            pids = launched_pids(la.text())
+            assert set(pids) == {'smbsc_controller-1', 'continuum_plant-2'}, pids
+            r = ros2_ws.run(guide('ros2 topic echo --once /continuum/joint_states'), d, timeout=60)
+            assert 'name:' in r.stdout and '- theta4' in r.stdout and 'position:' in r.stdout, r.stdout
+            r = ros2_ws.run(guide('ros2 topic echo --once /diagnostics'), d, timeout=60)
+            assert 'level:' in r.stdout and re.search(r"name: '(smbsc_controller|continuum_plant): ", r.stdout), \
+                r.stdout
+            hz = ros2_ws.start(guide('ros2 topic hz /continuum/joint_states'), d, tmp_path / 'hz.log')
+            try:
+                hz.wait_for(r'average rate: \d+\.\d+', 60)
+            finally:
+                hz.sigint()
+                hz.wait(20)
+            la.sigint()
+            assert la.wait(60) in (0, 1), la.text()[-2000:]
+            for name, pid in pids.items():
+                assert not pid_alive(pid), f'{name} (pid {pid}) still runs after the launch ended'
+            assert re.search(r'\[continuum_plant-2\] .*stopped \(running, by SIGINT/SIGTERM\) at t = [\d.]+ s: \d+ '
+                             r'steps', la.text()), la.text()[-3000:]
+            # the other launch, meanwhile
+            assert lk.wait(60) == 1, lk.text()[-3000:]
+            assert '/continuum/smbsc_controller (controller) was killed by signal 9 before the plant finished' in \
+                lk.text(), lk.text()[-3000:]
+            assert not pid_alive(killed['continuum_plant-2'])
         finally:
-            hz.sigint()
-            hz.wait(20)
-        la.sigint()
-        assert la.wait(60) in (0, 1), la.text()[-2000:]
-        for name, pid in pids.items():
-            assert not pid_alive(pid), f'{name} (pid {pid}) still runs after the launch ended'
-        text = la.text()
-        assert re.search(r'\[continuum_plant-2\] .*stopped \(running, by SIGINT/SIGTERM\) at t = [\d.]+ s: \d+ steps',
-                         text), text[-3000:]
-    finally:
-        la.stop()
-
-
-def test_a_node_dying_makes_the_launch_exit_nonzero(ros2_ws, ros_domain, tmp_path):
-    """SIGKILL of the controller of a running lockstep launch: ros2 launch says which node died and
-    how, stops the plant and exits 1 (it exited 0 before, whatever its nodes did)."""
-    d = ros_domain
-    la = ros2_ws.start(f'{LAUNCH} scenario:=continuum_circle_smbsc duration:=600', d, tmp_path / 'launch.log')
-    try:
-        la.wait_for(r'started at t = 0 with controller', 120)
-        pids = launched_pids(la.text())
-        os.kill(pids['smbsc_controller-1'], signal.SIGKILL)
-        assert la.wait(60) == 1, la.text()[-3000:]
-        text = la.text()
-        assert '/continuum/smbsc_controller (controller) was killed by signal 9 before the plant finished' in text, \
-            text[-3000:]
-        assert not pid_alive(pids['continuum_plant-2'])
-    finally:
-        la.stop()
+            la.stop()
+            lk.stop()
 
 
 def test_every_command_of_the_ros_guide_is_run():
@@ -489,3 +485,16 @@ def test_use_sim_time_on_a_plant_is_refused_and_help_is_printed(ros2_ws, ros_dom
         'mass (default [' in r.stdout, r.stdout[:2000]
     r = ros2_ws.run('ros2 run admt_ros admt-ros warmup continuum_circle_smbsc', ros_domain, timeout=300)
     assert 'compiling the numba kernels of 1 scenarios' in r.stdout and 'continuum_circle_smbsc: ' in r.stdout
+
+
+def test_the_params_file_check_reads_launch_ros_tuples_as_rcl_does(tmp_path):
+    """A launch file of the user's own that hands launch_ros a parameters dict gets its lists
+    written as !!python/tuple; rcl reads those, and so does our pre-check now (it refused them:
+    'not valid YAML (line 3)'). Other Python tags stay refused."""
+    from admt_ros.core.params import ParameterError, load_params_yaml
+    f = tmp_path / 'launch_params.yaml'
+    f.write_text("/**:\n  ros__parameters:\n    mass: !!python/tuple\n    - 0.2\n    - 0.15\n    k1: 3.0\n")
+    assert load_params_yaml(f, 'continuum_plant') == {'mass': [0.2, 0.15], 'k1': 3.0}
+    f.write_text("/**:\n  ros__parameters:\n    x: !!python/object/apply:os.system ['true']\n")
+    with pytest.raises(ParameterError, match='not valid YAML'):
+        load_params_yaml(f)
