@@ -273,3 +273,33 @@ def test_realtime_never_steps_before_its_due_time_and_never_skips_one(rtf):
     assert ks == list(range(1, len(ks) + 1))
     for k, t in stamps:
         assert t - 0.0001 >= w0 + k * period - 1e-12           # step k-1 -> k started at or after its due time
+
+
+def test_the_plant_nodes_windowed_real_time_factor_leaves_paused_time_out(monkeypatch):
+    """PlantNode._windowed_rate on a fake clock (arithmetic, not a timing claim): 500 steps of 1 ms
+    in a 1 s window of which 0.5 s were paused is a factor 1.0 (the lifetime average with the pause
+    was 0.5); a window spent paused gives no figure; 4 significant digits."""
+    from types import SimpleNamespace
+
+    from admt_ros.ros import plant_node
+    from admt_ros.ros.plant_node import PlantNode
+    now = [10.0]
+    monkeypatch.setattr(plant_node.time, 'monotonic', lambda: now[0])
+    n = SimpleNamespace(counts={'steps': 0}, dt=0.001, state='running', _paused_s=0.0, _paused_at=None,
+                        _window=(10.0, 0, 0.0))
+    n._paused_total = lambda t: PlantNode._paused_total(n, t)
+    now[0], n.counts['steps'] = 10.25, 250              # 0.25 s running
+    n._paused_at = 10.25                                # paused for 0.5 s
+    now[0] = 10.75
+    n._paused_s, n._paused_at = 0.5, None               # resumed
+    now[0], n.counts['steps'] = 11.0, 500               # 0.25 s running
+    w = PlantNode._windowed_rate(n)
+    assert w == {'real_time_factor': 1.0, 'real_time_factor_window_s': 1.0}
+    n._paused_at = 11.0                                 # a window spent paused: no figure
+    now[0] = 12.0
+    assert PlantNode._windowed_rate(n) == {}
+    n._paused_s, n._paused_at = 1.5, None
+    now[0], n.counts['steps'] = 12.3, 800               # 0.3 s wall for 0.3 s sim, written 4 digits
+    assert PlantNode._windowed_rate(n)['real_time_factor'] == 1.0
+    now[0], n.counts['steps'] = 12.6, 800 + 1021        # 1.021 s sim in 0.3 s: 3.403
+    assert PlantNode._windowed_rate(n)['real_time_factor'] == 3.403
