@@ -137,8 +137,8 @@ def classify(tool, res, expect, flag, input_bytes, family=''):
     reported = rc != 0 if tool in ('info', 'convert') else rc not in (0, 3) or (
         res.get('problems', 0) > 0 or res['stderr_lines'] > 0 if tool == 'read' else
         res.get('problems', 0) > 0)
-    if flag == 'info' and tool != 'info':
-        flag = None
+    if flag == 'info':
+        flag = True if tool == 'info' else None
     if tool == 'reindex' and (flag is not True or family not in REPAIRED):
         flag = None                    # reindex repairs structure; it is judged on what it keeps
     if expect and count is not None and count < expect:
@@ -224,6 +224,32 @@ def run_cmd(args, timeout):
             'stderr_tail': err.strip()[-300:]}
 
 
+def reclassify(hc, path):
+    """Outcomes recomputed from stored runs (peak RSS against 200 MB: the inputs are small)."""
+    table: dict = {}
+    for ln in open(path):
+        if not ln.startswith('{'):
+            continue
+        r = json.loads(ln)
+        fam = table.setdefault(r['family'], {'cases': set(), 'runs': 0, **{c: 0 for c in COLS}})
+        fam['cases'].add(r['case'])
+        fam['runs'] += 1
+        if r['tool'] == 'validate':
+            out = r['outcome']
+        else:
+            family, flag, _ = hc.CASES[r['case']]
+            out = classify(r['tool'], r, r['expect'], flag, 0, family)
+        fam[out] += 1
+    print_table({k: {**v, 'cases': len(v['cases'])} for k, v in table.items()})
+
+
+def print_table(table):
+    print('| family | cases (runs) | ' + ' | '.join(COLS) + ' |')
+    print('|---|---|' + '---|' * len(COLS))
+    for fam, r in table.items():
+        print(f'| {fam} | {r["cases"]} ({r["runs"]}) | ' + ' | '.join(str(r[c]) for c in COLS) + ' |')
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument('--timeout', type=float, default=30.0)
@@ -231,9 +257,12 @@ def main(argv=None):
     ap.add_argument('--tools', default=','.join(TOOLS))
     ap.add_argument('--keep', action='store_true')
     ap.add_argument('--config', action='store_true', help='also the scenario/study files with --only')
+    ap.add_argument('--reclassify', metavar='FILE', help='the table again from the JSON lines of an earlier run')
     a = ap.parse_args(argv)
     sys.path.insert(0, str(HERE))
     import hostile_cases as hc
+    if a.reclassify:
+        return reclassify(hc, a.reclassify)
     work = Path(tempfile.mkdtemp(prefix='hostile21_'))
     table: dict = {}
     try:
