@@ -108,6 +108,7 @@ class ControllerNode(Node):
         head = head_params()[:1]
         plant_kind = validate(head, declare(self, head, read_only=True), where=name)['plant']
         plant_cls = registry.plant_class(plant_kind)
+        jit = JitNotice(self.get_logger()).begin()      # before the models: constructors may compile
         _rename_override(self, 'reference', 'reference.kind')
         head2 = head_params(plant_kind)[1:]
         cfg = validate(head2, declare(self, head2, read_only=True), where=name)
@@ -139,9 +140,9 @@ class ControllerNode(Node):
         self.law = self._build_law(self._law_values)
         refuse_undeclared(self, name)
         # warm up (compiled kernels load on first call) before the handshake can succeed
-        with JitNotice(self.get_logger()):
-            r0 = self.reference(0.0)
-            self.law.compute(0.0, np.array(r0.q, float), np.array(r0.qd, float), r0)
+        r0 = self.reference(0.0)
+        self.law.compute(0.0, np.array(r0.q, float), np.array(r0.qd, float), r0)
+        jit.end()
         self.law.reset()
         self.law_kind = law_kind
         self.joint_names = tuple(self.plant.joint_names)

@@ -304,6 +304,15 @@ class JitNotice:
         self.cold = cold_jit_modules(prefix)
 
     def __enter__(self):
+        return self.begin()
+
+    def __exit__(self, *exc):
+        if exc[0] is None:
+            self.end()
+        return False
+
+    def begin(self):
+        """Before the first call of any kernel (the model's constructor may call them)."""
         self.t0 = time.monotonic()
         if self.cold:
             names = ', '.join(n.rsplit('.', 1)[-1] for n, _ in self.cold)
@@ -312,10 +321,10 @@ class JitNotice:
                              '`admt-ros warmup` compiles every scenario\'s kernels ahead)')
         return self
 
-    def __exit__(self, *exc):
-        if self.cold and exc[0] is None:
+    def end(self):
+        if self.cold:
             self.logger.info(f'numba kernels compiled and cached in {time.monotonic() - self.t0:.1f} s')
-        return False
+            self.cold = []
 
 
 def fail(node_name: str, exc: Exception) -> int:

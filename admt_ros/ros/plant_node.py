@@ -61,6 +61,7 @@ class PlantNode(Node):
         if self.get_parameter('use_sim_time').value:
             raise ParameterError('use_sim_time', SIM_TIME_REFUSAL)
         cls = registry.plant_class(kind)
+        jit = JitNotice(self.get_logger()).begin()      # before the model: its constructor may compile
         raw = declare(self, [p for p in PLANT_NODE_PARAMS if p.name not in PLANT_RUNTIME], read_only=True)
         raw.update(declare(self, [p for p in PLANT_NODE_PARAMS if p.name in PLANT_RUNTIME], read_only=False))
         self.cfg = validate(PLANT_NODE_PARAMS, raw, where=name)
@@ -87,13 +88,13 @@ class PlantNode(Node):
         self.x0 = np.array(m.initial_state(), float)
         self.x = self.x0.copy()
         try:    # warm up (compiled kernels load on first call); the results are discarded
-            with JitNotice(self.get_logger()):
-                m.step(0.0, self.x0.copy(), np.zeros(len(m.input_names)), self.dt)
-                m.outputs(0.0, self.x0)
-                m.markers(0.0, self.x0)
-                m.diagnostics(0.0, self.x0)
+            m.step(0.0, self.x0.copy(), np.zeros(len(m.input_names)), self.dt)
+            m.outputs(0.0, self.x0)
+            m.markers(0.0, self.x0)
+            m.diagnostics(0.0, self.x0)
         except ModelError:
             pass
+        jit.end()
         self.stepper = Stepper(self.cfg, dt_ns=self.dt_ns, n_inputs=nu, lockstep=self.lockstep,
                                wait_cmd=self.wait_cmd, advance=self._advance, publish=self._publish_state,
                                schedule=self._schedule, event=self._stepper_event)
