@@ -194,7 +194,7 @@ def test_run_cli_refuses_a_non_empty_record_dir_in_one_line(tmp_path, capsys):
     (tmp_path / 'bag' / 'x').write_text('taken')
     assert main(['run', 'continuum_circle_fl', '--duration', '0.01', '--record', str(tmp_path / 'bag')]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "parameter 'record': bag directory" in err[0]
+    assert len(err) == 1 and "argument --record: bag directory" in err[0]
 
 
 def test_a_chosen_domain_id_is_used():

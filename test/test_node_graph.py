@@ -199,7 +199,7 @@ def test_runtime_parameters_set_take_effect_or_are_refused(ros_domain):
         r = set_(pset, st('time_mode', 'foo'))
         assert not r.successful and 'read-only' in r.reason
         r = set_(pset, dbl('real_time_factor', -1.0))
-        assert not r.successful and r.reason == "parameter 'real_time_factor': must be a number > 0 (got -1.0)"
+        assert not r.successful and r.reason == "parameter 'real_time_factor': must be a number >= 0.001 and <= 1000 (got -1.0)"
         r = set_(pset, dbl('command_timeout', 2.0))
         assert r.successful and plant.cfg['command_timeout'] == 2.0
     finally:
