@@ -35,8 +35,8 @@ def add_arguments(p):
     p.add_argument('--scheduler', metavar='ADDRESS',
                    help='run the sweeps (Figs. 17, 22-24, the ensemble) on a Dask cluster (tcp://host:port)')
     p.add_argument('--no-progress', action='store_true', help='no progress bars')
-    p.add_argument('--ensemble', type=int_range(1), default=8,
-                   help='runs with perturbed integrator tolerances for the chaos spread (0: off)')
+    p.add_argument('--ensemble', type=int_range(0), default=8,
+                   help='runs with perturbed integrator tolerances for the chaos spread (0 or 1: off)')
 
 
 def _pct(a, b):
