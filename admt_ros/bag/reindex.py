@@ -158,6 +158,11 @@ def reindex(directory, keep_damaged: bool = True) -> dict:
         if why is not None and not idx.problems and not why.startswith('not an MCAP') \
                 and why != mcapio.UNCHUNKED:
             idx.problems.append(f'{f}: {why}')
+        for cid, (topic, _, sid, _) in sorted(idx.channels.items()):
+            if sid not in idx.schemas and idx.counts.get(cid):
+                problems.append(f'{f}: channel {cid} ({topic}) ' + (
+                    f'refers to schema {sid}, which the file does not define' if sid else 'has no schema (id 0)')
+                    + f': its {idx.counts[cid]} messages are kept but cannot be decoded')
         problems.extend(idx.problems)
         if idx.problems and idx.message_count:
             n = _rewrite(f, idx, keep_damaged)
