@@ -699,6 +699,7 @@ class _Subprocess(_Run):
 
         err = None
         timer = None
+        done = False
         try:
             self._open()
             self._precheck()
@@ -720,8 +721,10 @@ class _Subprocess(_Run):
                         raise RuntimeError(f'{name} exited early with {rc}: {_last_line(tail)}')
                     role = ('controller' if spec.controller is not None and name == spec.controller.executable
                             else 'recorder' if name == 'bag_recorder' else 'node')
-                    raise NodeDied(role, name, rc, _last_line(tail), time.monotonic() - self.t0,
-                                   self.record_dir)
+                    last = _last_line(tail)
+                    if rc < 0 and not ('[ERROR]' in last or 'rror' in last):
+                        last = ''             # killed: its last INFO line is not the reason
+                    raise NodeDied(role, name, rc, last, time.monotonic() - self.t0, self.record_dir)
                 if time.monotonic() > deadline:
                     raise TimeoutError(f'scenario {spec.scenario.name} did not finish within {self.timeout:.0f} s: '
                                        f'{_tail(logs[plant])}')
@@ -750,6 +753,7 @@ class _Subprocess(_Run):
             self._check_domain(final=True)
             if prc != 0:
                 err = _tail(logs[plant])
+            done = True
         finally:
             if timer is not None:
                 timer.cancel()
@@ -765,6 +769,10 @@ class _Subprocess(_Run):
             echo_logs()
             if self.node is not None:
                 self._close()
+            if not done:                  # an error or a timeout: its /tmp directory goes too
+                for f in logs.values():
+                    f.close()
+                shutil.rmtree(tmp, ignore_errors=True)
         texts = {}
         for name, f in logs.items():
             f.seek(0)
