@@ -317,7 +317,11 @@ def test_metadata_of_the_wrong_shape_is_a_problem_not_a_traceback(tmp_path, cont
     d, _ = _copy('fourbar_clearance', tmp_path)
     (d / 'metadata.yaml').write_bytes(content.encode('latin-1'))
     r = BagReader(d)
-    assert r.message_count == 2006 and len(r.problems) == 1 and 'metadata.yaml' in r.problems[0]
+    # a mapping that has relative_file_paths but no version is also named for the missing version
+    want = 2 if 'relative_file_paths' in content else 1
+    assert r.message_count == 2006 and len(r.problems) == want, r.problems
+    assert all('metadata.yaml' in p for p in r.problems), r.problems
+    assert want == 1 or any('version None' in p for p in r.problems), r.problems
     rc, out, err = _cli(['bag', 'info', str(d)], capsys)
     assert rc == 3 and 'metadata.yaml' in out
 
