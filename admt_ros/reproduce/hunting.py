@@ -279,15 +279,16 @@ def safety_cell(item):
     t0 = time.perf_counter()
     p = TrainPlant(vehicle=vehicle, speed=float(speed), track_class=int(track_class), track_seed=int(seed),
                    track_length=float(length), lead_in=lead_in, wheelset_model='creep')
-    total = skip + duration
-    parts, x, t_done = [], None, 0.0
-    while t_done < total - 1e-9:
-        seg = min(CELL_CHUNK_S, total - t_done)
-        r = p.simulate_fast(seg, x0=x, t0=t_done)
+    dt = p.default_dt
+    n_total, n_chunk = int(round((skip + duration) / dt)), int(round(CELL_CHUNK_S / dt))
+    parts, x, k_done = [], None, 0
+    while k_done < n_total:                          # whole steps: the records join exactly
+        n = min(n_chunk, n_total - k_done)
+        r = p.simulate_fast(n * dt, x0=x, t0=k_done * dt)
         parts.append(r if not parts else {'t': r['t'][1:], 'x': r['x'][1:], 'acc': r['acc'][1:],
                                           'wheel': {k: (v[1:] if isinstance(v, np.ndarray) else v)
                                                     for k, v in r['wheel'].items()}})
-        x, t_done = r['x'][-1], float(r['t'][-1])
+        x, k_done = r['x'][-1], k_done + n
         t_all = np.concatenate([q['t'] for q in parts])
         wheel = {k: (np.concatenate([q['wheel'][k] for q in parts]) if isinstance(v, np.ndarray) else v)
                  for k, v in parts[0]['wheel'].items()}
