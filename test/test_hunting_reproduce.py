@@ -55,3 +55,24 @@ def test_cells_and_plots(quick):
 def test_bad_duration_is_refused(capsys):
     assert main(['reproduce', 'hunting', '--duration', '1', '--no-progress']) == 2
     assert 'duration' in capsys.readouterr().err
+
+
+def test_a_chunked_cell_is_the_single_run():
+    # a Y/Q cell runs in 2 s records that stop at derailment; on a run that does not derail
+    # the figures are those of one run (35 m/s: a last record of a fraction of a step)
+    import numpy as np
+
+    from admt_ros.models import wheelrail as wrl
+    from admt_ros.models.train import TrainPlant
+    from admt_ros.reproduce import hunting as h
+    item = ('passenger', 5, 35.0, 2.5, 0)
+    c = h.safety_cell(item)
+    assert not c['derailed'] and c['derailment_time_s'] is None
+    skip = 50.0 / 35.0 + 2.0
+    p = TrainPlant(vehicle='passenger', speed=35.0, track_class=5, track_length=2000.0, lead_in=50.0,
+                   wheelset_model='creep')
+    r = p.simulate_fast(skip + 2.5)
+    k = r['t'] >= skip
+    s = wrl.safety_summary({key: (v[k] if isinstance(v, np.ndarray) else v) for key, v in r['wheel'].items()},
+                           35.0, p.default_dt)
+    assert c['max_y_over_q'] == s['max_y_over_q_2m'] and c['max_lateral_force_n'] == s['max_lateral_force_2m_n']

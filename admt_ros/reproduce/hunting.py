@@ -321,7 +321,15 @@ def safety_cell(item):
 
 
 def task(item):
-    """One unit of `reproduce hunting` for the sweep engine: (kind, *arguments)."""
+    """One unit of `reproduce hunting` for the sweep engine: (kind, *arguments); the result
+    carries the CPU time the unit took (``cpu_s``: the cost, whatever the machine's load)."""
+    c0 = time.process_time()
+    out = _task(item)
+    out['cpu_s'] = time.process_time() - c0
+    return out
+
+
+def _task(item):
     kind, args = item[0], item[1:]
     if kind == 'cell':
         return safety_cell(args)
@@ -474,7 +482,7 @@ def plots(doc, outdir, klingel_series):
         ax.set_ylabel('limit-cycle amplitude of wheelset 1 [mm]')
         ax.set_title(f'{veh}: hunting on perfect track (bifurcation diagram)')
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
+        ax.legend(fontsize=7, loc='lower right')
     save_png(fig, out / 'hunting_bifurcation.png', files, dpi=110)
     # Y/Q and Prud'homme against speed per class
     for key, lim, fname, ylab, scale in (
@@ -486,7 +494,11 @@ def plots(doc, outdir, klingel_series):
             cs = [c for c in doc['cells'] if c['vehicle'] == veh]
             for cl in sorted({c['track_class'] for c in cs}):
                 rows = sorted((c for c in cs if c['track_class'] == cl), key=lambda c: c['speed_m_s'])
-                ax.plot([c['speed_m_s'] for c in rows], [c[key] * scale for c in rows], 'o-', ms=4, label=f'FRA class {cl}')
+                line, = ax.plot([c['speed_m_s'] for c in rows], [c[key] * scale for c in rows], 'o-', ms=4,
+                                label=f'FRA class {cl}')
+                der = [c for c in rows if c.get('derailed')]
+                ax.plot([c['speed_m_s'] for c in der], [c[key] * scale for c in der], 'x', ms=9, mew=2,
+                        color=line.get_color())
             if cs:
                 ax.axhline(cs[0][lim] * scale, color='k', ls='--', lw=1.2,
                            label=f'Nadal limit Y/Q = {cs[0][lim]:.3g}' if key == 'max_y_over_q'
@@ -499,9 +511,10 @@ def plots(doc, outdir, klingel_series):
             ax.set_xlabel('speed [m/s]')
             ax.set_ylabel(ylab + ', log scale')
             ax.set_title(f'{veh}: {"derailment quotient" if key == "max_y_over_q" else "track shift force"} on FRA classes')
-            ax.text(0.98, 0.02, 'above the limit: a derailed wheelset\n(the linear flange spring holds it on the track)'
-                    if key == 'max_y_over_q' else 'above the limit: the track panel\nwould shift under the wheelset',
-                    transform=ax.transAxes, ha='right', va='bottom', fontsize=7, color='0.3')
+            ax.text(0.98, 0.02, ('x: derailed (flange penetration past flange height / tan(flange angle), or the '
+                                 '2 m Y/Q past Nadal);\nthe cell stops there: its maxima are those up to the derailment')
+                    + ('' if key == 'max_y_over_q' else '\nabove the limit: the track panel would shift'),
+                    transform=ax.transAxes, ha='right', va='bottom', fontsize=6, color='0.3')
             ax.grid(alpha=0.3)
             ax.legend(fontsize=7)
         save_png(fig, out / fname, files, dpi=110)
@@ -510,7 +523,7 @@ def plots(doc, outdir, klingel_series):
     groups = [(veh, prm) for veh in vehs for prm in SENSITIVITY.get(veh, {}) if any(
         r['vehicle'] == veh and (r['parameter'] == prm or r['parameter'] is None) for r in sens)]
     if groups:
-        fig, axs = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 4.0), squeeze=False)
+        fig, axs = plt.subplots(1, len(groups), figsize=(4.2 * len(groups), 4.2), squeeze=False, layout='constrained')
         for ax, (veh, prm) in zip(axs[0], groups):
             rows = sorted(sensitivity_rows(sens, veh, prm), key=lambda r: r['value'])
             xv = [r['value'] for r in rows]
@@ -522,7 +535,7 @@ def plots(doc, outdir, klingel_series):
             ax.axvline(BASELINE[prm], color='0.7', lw=0.8)
             if veh == 'freight':
                 ax.axhline(PAPER_FREIGHT_DERAILMENT_SPEED, color='0.5', ls=':', lw=1.2, label='paper: stable to 35 m/s')
-            if 'stiffness' in prm:
+            if 'stiffness' in prm and len(xv) > 1:
                 ax.set_xscale('log')
             name, unit = prm.split('.', 1)[1], {'wedge_stick_stiffness': ' [N/m]'}.get(prm.split('.', 1)[1], ' [-]')
             ax.set_xlabel(name.replace('_', ' ') + unit)
@@ -530,6 +543,8 @@ def plots(doc, outdir, klingel_series):
             ax.set_title(f'{veh}: critical speed vs {name.replace("_", " ")}', fontsize=9)
             ax.grid(alpha=0.3)
             ax.legend(fontsize=6)
+        fig.suptitle('Critical speeds against the parameters: linear (every friction element stuck) and nonlinear '
+                     '(down-sweep from a flange-contact cycle: lowest speed where it persists); grey: the default', fontsize=9)
         save_png(fig, out / 'hunting_sensitivity.png', files, dpi=110)
     return files
 
@@ -641,6 +656,8 @@ def run(args) -> int:
                        'derailment': 'flange penetration > flange_height / tan(flange_angle), or the trailing 2 m '
                                      'Y/Q > Nadal; a cell stops there and is evaluated up to it'}
     doc['wall_time_s'] = time.perf_counter() - t0
+    doc['cells_cpu_s'] = float(sum(r.get('cpu_s', 0.0) for r in res))
+    print(f"hunting: the {len(res)} cells took {doc['cells_cpu_s']:.1f} s of CPU in the workers")
     files = plots(doc, args.plots, series) if args.plots else []
     doc['plots'] = files
     if args.json:
