@@ -41,9 +41,11 @@ from .core import registry
 from .core import scenario as scn
 from .core.sim import SimResult, dt_to_ns
 
-DOMAIN_RANGE = range(1, 101)
+#: the pool's default: ids 1-100 (0 is every ROS user's default domain)
+DEFAULT_DOMAIN_BASE, DEFAULT_DOMAIN_POOL = 1, 100
 LOCK_DIR = Path(tempfile.gettempdir()) / 'admt_ros_domains'
 _HELD = set()               # domains this process holds the lock of
+_OUTER = {}                 # the environment before the outermost held domain set ROS_DOMAIN_ID
 #: wall time the harness gives discovery before the plant may start (it checks the domain for
 #: other admt_ros nodes from then until the plant has started, and once more at the end)
 DISCOVERY_SETTLE_S = 1.0
@@ -51,6 +53,34 @@ DISCOVERY_SETTLE_S = 1.0
 PRECHECK_S = 0.5
 #: bounded waits at the end of a run (wall seconds)
 END_WAIT_S = 5.0
+
+
+def domain_pool(env=None) -> range:
+    """The ROS_DOMAIN_IDs harness runs and tests draw a free one from (lock files in LOCK_DIR).
+
+    Base: ``$ADMT_ROS_DOMAIN_BASE``, else ``$ROS_DOMAIN_ID``, else 1; size: ``$ADMT_ROS_DOMAIN_POOL``
+    (default 100). Two people on one machine keep apart by giving each a base (say 1 and 51, pool 50).
+    The pool stays inside the ids that are safe on Linux: up to 101 when it starts there, else up to
+    232. A bad value is a one-line ParameterError naming the variable."""
+    from .core.params import ParameterError
+    env = os.environ if env is None else env
+
+    def read(name, default, lo, hi):
+        v = env.get(name, '').strip()
+        if not v:
+            return default
+        if not v.isdigit() or not lo <= int(v) <= hi:
+            err = ParameterError(name, f'must be an integer in {lo}..{hi} (got {v!r})')
+            err.args = (f'environment variable {name}: {err.detail}',)
+            raise err
+        return int(v)
+    if env is os.environ and _OUTER:    # inside a held domain ROS_DOMAIN_ID is ours: the user's counts
+        env = {**os.environ, 'ROS_DOMAIN_ID': _OUTER.get('ROS_DOMAIN_ID') or ''}
+    base = read('ADMT_ROS_DOMAIN_BASE', None, 0, 232)
+    if base is None:
+        base = read('ROS_DOMAIN_ID', DEFAULT_DOMAIN_BASE, 0, 232)
+    size = read('ADMT_ROS_DOMAIN_POOL', DEFAULT_DOMAIN_POOL, 1, 233)
+    return range(base, min(base + size, 102 if base <= 101 else 233))
 
 
 class GraphConflict(RuntimeError):
@@ -106,11 +136,16 @@ def _domain_env(i: int):
     participant of the process: Fast DDS reads it once)."""
     extra = dds_env()
     old = {k: os.environ.get(k) for k in ['ROS_DOMAIN_ID'] + list(extra)}
+    outermost = not _OUTER
+    if outermost:
+        _OUTER.update(old)
     os.environ['ROS_DOMAIN_ID'] = str(i)
     os.environ.update(extra)
     try:
         yield i
     finally:
+        if outermost:
+            _OUTER.clear()
         for k, v in old.items():
             if v is None:
                 os.environ.pop(k, None)
@@ -128,7 +163,8 @@ def ros_domain(domain_id: int | None = None):
     starts nodes by hand and then a harness run on the same domain).
     """
     LOCK_DIR.mkdir(exist_ok=True)
-    ids = list(DOMAIN_RANGE)
+    pool = domain_pool() if domain_id is None else None
+    ids = list(pool) if pool is not None else []
     random.shuffle(ids)
     if domain_id is not None:
         ids = [int(domain_id)]
@@ -137,7 +173,10 @@ def ros_domain(domain_id: int | None = None):
                 yield ids[0]
             return
     for i in ids:
-        f = open(LOCK_DIR / f'{i}.lock', 'w')
+        try:
+            f = open(LOCK_DIR / f'{i}.lock', 'w')
+        except OSError:         # another user's lock file (a shared /tmp): theirs
+            continue
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
@@ -153,7 +192,8 @@ def ros_domain(domain_id: int | None = None):
             f.close()
         return
     raise RuntimeError(f'ROS_DOMAIN_ID {domain_id} is in use by another harness run' if domain_id is not None
-                       else f'no free ROS_DOMAIN_ID in {DOMAIN_RANGE}')
+                       else f'no free ROS_DOMAIN_ID in {pool.start}..{pool.stop - 1} (the pool: '
+                       '$ADMT_ROS_DOMAIN_BASE or $ROS_DOMAIN_ID, and $ADMT_ROS_DOMAIN_POOL)')
 
 
 GraphSpec = graph_mod.Graph

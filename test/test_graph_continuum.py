@@ -198,8 +198,9 @@ def test_run_cli_refuses_a_non_empty_record_dir_in_one_line(tmp_path, capsys):
 
 
 def test_a_chosen_domain_id_is_used():
-    from admt_ros.harness import DOMAIN_RANGE
-    dom = max(DOMAIN_RANGE) + 50            # outside the pool the other tests draw from
+    from admt_ros.harness import domain_pool
+    pool = domain_pool()
+    dom = 150 if 150 not in pool else min(pool) - 1      # outside the pool the other tests draw from
     s = scn.load('continuum_circle_fl').with_overrides(duration=0.005)
     res = run_scenario(s, mode='inprocess', domain_id=dom)
     assert res.domain_id == dom and len(res.signals) == round(s.duration / s.dt) + 1
