@@ -188,8 +188,11 @@ class NameGuard:
       earlier node gets the newcomer's announcement too and only logs a WARN;
     * for nodes that do not announce (not ours), during its first ``window`` seconds (from the
       first ``check``, i.e. once spinning) a node watches the graph for another node with its
-      fully qualified name and refuses if it sees one whose announcement has not come within
-      ``GRACE`` s. Two such nodes started within each other's window both refuse.
+      fully qualified name and refuses if it sees one that has neither announced nor shows a
+      publisher of ``STARTS_TOPIC`` within ``GRACE`` s. A duplicate that publishes the topic is
+      one of ours: its announcement is on its way, however slow discovery is, and the start
+      times decide (on a loaded machine the announcement took longer than GRACE, the *older*
+      node refused on the graph check and exited, and the newcomer, left alone, ran).
 
     ``on_refuse(text)`` is called once, from the executor, with the one-line refusal.
     Create it first thing in the node's constructor; ``configure(window)`` once the parameter
@@ -251,6 +254,16 @@ class NameGuard:
             self.node.get_logger().warn(f'a second node named {self.fqn} started {ago:.1f} s after this one '
                                         f'(pid {other[2]} on {other[1]}); it refuses to run, this one goes on')
 
+    def _duplicate_announces(self) -> bool:
+        """Another node with our name publishes STARTS_TOPIC (an admt_ros node: wait for its
+        announcement instead of refusing)."""
+        try:
+            infos = self.node.get_publishers_info_by_topic(self._pub.topic_name)
+        except Exception:            # noqa: BLE001 - the graph changed meanwhile
+            return False
+        mine = [i for i in infos if f'{i.node_namespace.rstrip("/")}/{i.node_name}' == self.fqn]
+        return len(mine) > 1
+
     def check(self) -> None:
         """The graph check for nodes that do not announce; call on a timer until ``done``.
 
@@ -266,7 +279,7 @@ class NameGuard:
         if self.node.get_fully_qualified_node_names().count(self.fqn) > 1 and not self._seen:
             if self._dup_since is None:
                 self._dup_since = now
-            if now - self._dup_since >= self.GRACE:
+            if now - self._dup_since >= self.GRACE and not self._duplicate_announces():
                 self._refuse(_graph_refusal(self.fqn))
             return
         self._dup_since = None
