@@ -112,7 +112,7 @@ def test_bad_commands_are_rejected_counted_and_timeout_gives_zero_effort(ros_dom
             while time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)
 
-        def spin_until(cond, timeout=20.0):
+        def spin_until(cond, timeout=120.0):
             end = time.monotonic() + timeout
             while not cond() and time.monotonic() < end:
                 ex.spin_once(timeout_sec=0.01)

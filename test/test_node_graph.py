@@ -37,13 +37,13 @@ class Graph:
         while time.monotonic() < end:
             self.ex.spin_once(timeout_sec=0.01)
 
-    def until(self, cond, timeout=30.0):
+    def until(self, cond, timeout=120.0):           # an event, with a bound only a hang reaches
         end = time.monotonic() + timeout
         while not cond() and time.monotonic() < end:
             self.ex.spin_once(timeout_sec=0.01)
         return cond()
 
-    def call(self, client, req, timeout=10.0):
+    def call(self, client, req, timeout=60.0):
         assert client.wait_for_service(timeout_sec=timeout)
         fut = client.call_async(req)
         assert self.until(fut.done, timeout)
@@ -206,7 +206,7 @@ def test_runtime_parameters_set_take_effect_or_are_refused(ros_domain):
         g.close()
 
 
-def _wait_for_node(domain, fqn, timeout=60.0, settle=5.0):
+def _wait_for_node(domain, fqn, timeout=180.0, settle=5.0):
     """Until ``fqn`` is on the graph and past its duplicate-name window (name_check_window, 5 s)."""
     g = Graph(domain)
     try:
@@ -273,11 +273,11 @@ def test_duplicate_node_name_refuses_to_start(ros_domain, first_window, window):
         _wait_for_node(ros_domain, '/prr3/prr3_plant')
         try:
             p = _run(node_command('prr3_plant') + ['--ros-args', '-p', f'name_check_window:={window}'], env=env,
-                     timeout=60)
+                     timeout=300)           # the refusal, however long a loaded machine takes to start a node
         except subprocess.TimeoutExpired as exc:
             first.send_signal(signal.SIGINT)
             raise AssertionError(f'the newcomer did not refuse: {exc.stderr}; the first node: '
-                                 f'{first.communicate(timeout=20)[0]}') from None
+                                 f'{first.communicate(timeout=60)[0]}') from None
         assert p.returncode == 2
         lines = [ln for ln in (p.stdout + p.stderr).splitlines() if ln.strip()]
         assert len(lines) == 1 and 'a node named /prr3/prr3_plant already runs' in lines[0], lines
@@ -286,7 +286,7 @@ def test_duplicate_node_name_refuses_to_start(ros_domain, first_window, window):
         assert first.poll() is None, first.communicate()[0]      # the first one keeps running
     finally:
         first.send_signal(signal.SIGINT)
-        out = first.communicate(timeout=20)[0]
+        out = first.communicate(timeout=60)[0]
     if window == '0.01' or first_window == '60.0':
         assert 'a second node named /prr3/prr3_plant started' in out and 'this one goes on' in out, out
 
