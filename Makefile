@@ -43,8 +43,15 @@ node-deps:
 	elif [ -d test/js/node_modules/@foxglove/ws-protocol ] && [ test/js/node_modules/.package-lock.json -nt test/js/package-lock.json ]; then :; \
 	else (cd test/js && npm ci --no-audit --no-fund --loglevel=error) || echo 'node-deps: npm ci failed: the Foxglove client tests will skip'; fi
 
+# The suite runs in TEST_WORKERS pytest-xdist processes (--dist loadfile: a file's tests, and so its
+# module fixtures and recorded bags, stay on one worker; every graph test holds its own ROS domain
+# from the lock-file pool, so graphs never meet). Most of a serial run waits (discovery, nodes
+# starting, subprocesses), so 4 workers on 2 cores overlap the waits. The numba kernels are compiled
+# once before (admt-ros warmup), not once per worker. TEST_WORKERS=0: one process, as before.
+TEST_WORKERS ?= 4
 test: setup ros2-tools node-deps
-	$(BIN)/python -m pytest -q test
+	$(BIN)/admt-ros warmup
+	$(BIN)/python -m pytest -q $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile) test
 
 bench: setup node-deps
 	for b in bench/bench_*.py; do $(BIN)/python $$b || exit 1; done
