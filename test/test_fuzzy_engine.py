@@ -1,10 +1,11 @@
 """Mamdani fuzzy controller: against scikit-fuzzy, Table 2 structure, any plant."""
-import numpy as np
-import pytest
-
+import functools
 import os
 import subprocess
 import sys
+
+import numpy as np
+import pytest
 
 from admt_ros.control.fuzzy import RULES, SIG_IN, SIG_OUT, CompiledMamdani, MamdaniEngine, MamdaniFuzzy
 from admt_ros.core.interfaces import RefSample
@@ -42,15 +43,30 @@ def _skfuzzy(sim, X1, X2):
     return ref
 
 
+@functools.lru_cache(maxsize=None)
+def _grid_reference(sigma_in, sigma_out, resolution, stride):
+    """skfuzzy on the grid, once for both engines (it is the slow part: ~10 s a setting)."""
+    sim, uni = skfuzzy_system(sigma_in, sigma_out, resolution)
+    g = uni[::stride]   # input grid on skfuzzy's universe points (its memberships are interpolated)
+    X1, X2 = (a.ravel() for a in np.meshgrid(g, g))
+    return X1, X2, _skfuzzy(sim, X1, X2)
+
+
+@functools.lru_cache(maxsize=None)
+def _random_reference():
+    sim, uni = skfuzzy_system(SIG_IN, SIG_OUT, 201, n_in=2001)
+    rng = np.random.default_rng(7)
+    X1, X2 = rng.choice(uni, 150), rng.choice(uni, 150)
+    X1, X2 = np.append(X1, [0.722, -0.741]), np.append(X2, [-0.236, 0.723])
+    return X1, X2, _skfuzzy(sim, X1, X2)
+
+
 @pytest.mark.filterwarnings('ignore::DeprecationWarning')
 @pytest.mark.parametrize('engine', [MamdaniEngine, CompiledMamdani])
 @pytest.mark.parametrize('sigma_in,sigma_out,resolution,stride', [(SIG_IN, SIG_OUT, 201, 10), (0.3, 0.15, 101, 20)])
 def test_matches_scikit_fuzzy_on_a_grid(engine, sigma_in, sigma_out, resolution, stride):
-    sim, uni = skfuzzy_system(sigma_in, sigma_out, resolution)
     eng = engine(sigma_in, sigma_out, resolution)
-    g = uni[::stride]   # input grid on skfuzzy's universe points (its memberships are interpolated)
-    X1, X2 = (a.ravel() for a in np.meshgrid(g, g))
-    ref = _skfuzzy(sim, X1, X2)
+    X1, X2, ref = _grid_reference(sigma_in, sigma_out, resolution, stride)
     ours = eng(X1, X2)
     assert np.max(np.abs(ours - ref)) < 1e-6
     assert np.ptp(ref) > 1.0                      # the grid spans the output range
@@ -61,13 +77,10 @@ def test_matches_scikit_fuzzy_on_a_grid(engine, sigma_in, sigma_out, resolution,
 def test_matches_scikit_fuzzy_at_random_points_with_tiny_cuts(engine):
     """Random points of skfuzzy's input universe, among them inputs whose weakest output sets are
     cut at 1e-15..1e-8 (the numpy engine once put those crossings in the wrong segment: 4e-4)."""
-    sim, uni = skfuzzy_system(SIG_IN, SIG_OUT, 201, n_in=2001)
-    rng = np.random.default_rng(7)
-    X1, X2 = rng.choice(uni, 150), rng.choice(uni, 150)
-    X1, X2 = np.append(X1, [0.722, -0.741]), np.append(X2, [-0.236, 0.723])
+    X1, X2, ref = _random_reference()
     cuts = MamdaniEngine().cuts(X1, X2)
     assert np.any((cuts > 0) & (cuts < 1e-12))
-    assert np.max(np.abs(engine()(X1, X2) - _skfuzzy(sim, X1, X2))) < 1e-9
+    assert np.max(np.abs(engine()(X1, X2) - ref)) < 1e-9
 
 
 @pytest.mark.parametrize('sigma_in,sigma_out,resolution', SETTINGS)
