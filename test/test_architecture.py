@@ -187,3 +187,34 @@ def test_the_check_fails_on_a_planted_circle_an_upward_import_and_an_unplaced_un
         'admt_ros.control.fl (floor 1, below ros) imports rclpy',
         'import circle: admt_ros.analysis.fmt -> admt_ros.analysis.sperling'}, got
     assert got[0] == "admt_ros.newfloor: unit 'newfloor' is on no floor of docs/architecture.md", got
+
+
+def _resolves(dotted: str) -> bool:
+    """``core.sim.run`` -> admt_ros.core.sim has ``run`` (the longest importable module prefix,
+    then attributes)."""
+    import importlib
+    parts = dotted.split('.')
+    for i in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module('.'.join([PKG] + parts[:i]))
+        except ImportError:
+            continue
+        for a in parts[i:]:
+            if not hasattr(obj, a):
+                return False
+            obj = getattr(obj, a)
+        return True
+    return False
+
+
+def test_the_modules_and_files_architecture_md_names_exist():
+    """The page's data flow and 'where new code goes' name real modules, functions and files."""
+    text = (ROOT / 'docs' / 'architecture.md').read_text()
+    units = '|'.join(sorted(floors(), key=len, reverse=True))
+    dotted = set(re.findall(rf'(?<![\w./])((?:{units})(?:\.[A-Za-z_]\w*)+)', text))
+    dotted = {d for d in dotted if not d.endswith('.py')}
+    files = {f for f in re.findall(r'`([\w./-]+\.py)`', text) if '<' not in f}
+    assert len(dotted) > 10 and len(files) > 5, (dotted, files)          # the scan reads the page
+    missing = sorted(d for d in dotted if not _resolves(d))
+    missing += sorted(f for f in files if not any((base / f).is_file() for base in (ROOT, ROOT / PKG, ROOT / PKG / 'models')))
+    assert not missing, f'docs/architecture.md names what does not exist: {missing}'
