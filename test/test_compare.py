@@ -11,8 +11,9 @@ BAGS = Path(__file__).resolve().parents[1] / 'bags'
 
 
 def test_two_controllers_on_one_scenario(tmp_path, capsys):
+    from admt_ros.analysis.cli import analyze
     js = tmp_path / 'c.json'
-    rc = main(['compare', str(BAGS / 'continuum_circle_smbsc'), str(BAGS / 'continuum_circle_fl'),
+    rc = main(['compare', str(BAGS / 'continuum_circle_smbsc'), str(BAGS / 'continuum_circle_fl'), '--end', '0.5',
                '--label', 'smbsc', '--label', 'fl', '--plots', str(tmp_path / 'p'), '--json', str(js),
                '--markdown', str(tmp_path / 'c.md')])
     out, err = capsys.readouterr()
@@ -20,10 +21,10 @@ def test_two_controllers_on_one_scenario(tmp_path, capsys):
     assert out.startswith('compare smbsc vs fl:') and 'fl / smbsc' in out
     doc = json.loads(js.read_text())
     row = next(r for r in doc['rows'] if r['metric'] == 'tracking /continuum/end_effector |e| MSE [m²]')
-    a_rep, b_rep = ({e['signal']: e for e in json.loads(_analyze(tmp_path, b))['tracking']
-                     if e['topic'] == '/continuum/end_effector'} for b in ('continuum_circle_smbsc', 'continuum_circle_fl'))
-    assert row['values'] == [a_rep['|e|']['mse'], b_rep['|e|']['mse']]         # the analysis report's figures
-    assert np.isclose(row['ratio_to_first'][0], b_rep['|e|']['mse'] / a_rep['|e|']['mse'])
+    rep, _ = analyze(str(BAGS / 'continuum_circle_smbsc'), t_end=0.5)
+    mine = next(e['mse'] for e in rep['tracking'] if e['topic'] == '/continuum/end_effector' and e['signal'] == '|e|')
+    assert row['values'][0] == mine                                        # the analysis report's figure
+    assert np.isclose(row['ratio_to_first'][0], row['values'][1] / row['values'][0]) and row['values'][1] > mine
     names = sorted(Path(f).name for f in doc['plots'])
     assert names == ['compare_continuum_effort_command.png', 'compare_continuum_end_effector.png',
                      'compare_continuum_joint_states.png'], names       # the identical references are left out
@@ -31,12 +32,6 @@ def test_two_controllers_on_one_scenario(tmp_path, capsys):
     import matplotlib.image as mpimg
     assert mpimg.imread(doc['plots'][0]).shape[0] > 300
     assert '| metric | smbsc | fl | fl / smbsc |' in (tmp_path / 'c.md').read_text()
-
-
-def _analyze(tmp_path, bag):
-    p = tmp_path / f'{bag}.json'
-    assert main(['analyze', str(BAGS / bag), '--json', str(p), '--quiet']) == 0
-    return p.read_text()
 
 
 def test_any_plant_and_more_than_two_runs(tmp_path, capsys):

@@ -28,3 +28,18 @@ def test_readme_is_a_landing_page():
     import re
     for target in re.findall(r'\]\(([^)#:]+)(?:#[^)]*)?\)', text) + re.findall(r'<img src="([^"]+)"', text):
         assert (ROOT / target).exists(), target
+
+
+def test_every_readme_command_has_a_measured_wall_time():
+    """docs/scripts/timings.py measured every command the README shows (or says why not): a
+    command added to docs/readme/ without rerunning it fails here."""
+    import json
+    import sys
+    sys.path.insert(0, str(ROOT / 'docs' / 'scripts'))
+    import timings
+    doc = json.loads((ROOT / 'docs' / 'timings.json').read_text())
+    def measured(c):
+        e = doc.get('commands', {}).get(c, {})
+        return e.get('warm_s') is not None or e.get('cold_s') is not None
+    missing = [c for c in timings.readme_commands() if c not in doc.get('not_timed', {}) and not measured(c)]
+    assert not missing, f'no wall time for {missing}: run docs/scripts/timings.py --only ...'

@@ -42,7 +42,72 @@ def section(name):
         print(f'warning: {name}.md: {m.group(1)} does not exist (run docs/scripts/make_images.py); left out')
         return ''
     text = re.sub(r'<img src="([^"]+)"[^>]*>\n?', img, text)
-    return text.strip() + '\n'
+    return annotate_timings(text).strip() + '\n'
+
+
+def _timings_doc():
+    import json
+    path = ROOT / 'docs' / 'timings.json'
+    return json.loads(path.read_text()) if path.exists() else {'commands': {}}
+
+
+def _wall(e) -> str:
+    """'9.5 s warm, 580 s cold' from a docs/timings.json entry (exit status when not 0)."""
+    bits = []
+    for k in ('warm', 'cold'):
+        v = e.get(f'{k}_s')
+        if v is not None:
+            ex = e.get(f'{k}_exit')
+            bits.append((f'{v:.0f}' if v >= 10 else f'{v:.1f}') + f' s {k}' + ('' if ex == 0 else ' (timed out)' if ex is None else f' (exit {ex})'))
+    return ', '.join(bits)
+
+
+def annotate_timings(text: str) -> str:
+    """Every command line of a code block gets its measured wall time (docs/timings.json) appended."""
+    doc = _timings_doc().get('commands', {})
+
+    def line(m):
+        ln = m.group(0)
+        cmd = ln.split('  #')[0].split(' # ')[0].strip()
+        e = doc.get(cmd)
+        if not e or not _wall(e):
+            return ln
+        return ln + ('; ' if '#' in ln else '  # ') + 'wall: ' + _wall(e)
+
+    def block(m):
+        return re.sub(r'^(?:admt-ros|make demo) .*$', line, m.group(0), flags=re.M)
+    return re.sub(r'```bash\n.*?```', block, text, flags=re.S)
+
+
+def timings_page():
+    """docs/timings.md: the wall-time table of every README command, from docs/timings.json."""
+    doc = _timings_doc()
+    m = doc.get('measured', {})
+    rows = ['# How long the commands take', '', GENERATED.replace('docs/readme/*.md', 'docs/timings.json'), '',
+            f"Wall time on {m.get('cores', '?')} cores, measured by `docs/scripts/timings.py` "
+            f"({m.get('date', 'not yet measured')}; it writes `docs/timings.json`, from which this table is built). "
+            '*Cold*: the commands in README order straight after installing (an empty numba cache: the first run of '
+            'a plant compiles its kernels); *warm*: the same commands again. `make demo` on a fresh machine adds '
+            'its `pip install` (about 4 min) to the cold figure. The *load* columns are the machine\'s 1-min load '
+            'average when each command started: the timing machine was shared with other work, so figures taken '
+            'under a load above the core count are upper bounds.'
+            + (f" {doc['note']}" if doc.get('note') else ''), '',
+            '| command | cold [s] | load | warm [s] | load |', '|---|---|---|---|---|']
+
+    def cell(e, k):
+        v = e.get(f'{k}_s')
+        if v is None:
+            return '-', '-'
+        ex = e.get(f'{k}_exit')
+        note = '' if ex == 0 else (' (timed out)' if ex is None else f' (exit {ex})')
+        return f'{v:g}{note}', f"{e.get(f'{k}_load', '?')}"
+    for cmd, e in doc.get('commands', {}).items():
+        c, cl = cell(e, 'cold')
+        w, wl = cell(e, 'warm')
+        rows.append(f'| `{cmd}` | {c} | {cl} | {w} | {wl} |')
+    for cmd, why in doc.get('not_timed', {}).items():
+        rows.append(f'| `{cmd}` | not timed: {why} | | | |')
+    return '\n'.join(rows) + '\n'
 
 
 def scenarios():
@@ -107,7 +172,8 @@ def build() -> dict:
     head, body = parts[0].split('\n', 1)
     return {ROOT / 'README.md': head + '\n' + GENERATED + '\n' + body + '\n' + '\n'.join(parts[1:]),
             ROOT / 'docs' / 'parameters.md': parameters_page(),
-            ROOT / 'docs' / 'scenarios.md': scenarios_page()}
+            ROOT / 'docs' / 'scenarios.md': scenarios_page(),
+            ROOT / 'docs' / 'timings.md': timings_page()}
 
 
 def main():
