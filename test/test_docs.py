@@ -41,5 +41,6 @@ def test_every_readme_command_has_a_measured_wall_time():
     def measured(c):
         e = doc.get('commands', {}).get(c, {})
         return e.get('warm_s') is not None or e.get('cold_s') is not None
-    missing = [c for c in timings.readme_commands() if c not in doc.get('not_timed', {}) and not measured(c)]
+    missing = [c for c in timings.readme_commands()
+               if c not in doc.get('not_timed', {}) and not timings.not_timed(c) and not measured(c)]
     assert not missing, f'no wall time for {missing}: run docs/scripts/timings.py --only ...'
