@@ -39,7 +39,14 @@ def bag_messages(bag: Path) -> dict:
     return out
 
 
-def test_launch_every_plant_kind_equals_admt_ros_run(ros2_ws, tmp_path):
+#: ADMT_ROS_LAUNCH_ALL=1 runs the comparison below for all 18 scenarios, four graphs at a time
+#: (about 3 minutes of CPU: outside the suite's budget, for a release check)
+GROUPS = ([tuple(SCENARIOS[i:i + 4]) for i in range(0, len(SCENARIOS), 4)]
+          if os.environ.get('ADMT_ROS_LAUNCH_ALL') == '1' else [PER_KIND])
+
+
+@pytest.mark.parametrize('names', GROUPS, ids=lambda g: '+'.join(g))
+def test_launch_every_plant_kind_equals_admt_ros_run(ros2_ws, tmp_path, names):
     """`ros2 launch admt_ros scenario.launch.py scenario:=S duration:=0.02 record:=BAG` against
     `admt-ros run S --duration 0.02 --mode inprocess --record BAG`: every message of every data
     topic (joint states, commands, references, outputs, markers, /clock) is the same message, field
@@ -60,7 +67,7 @@ def test_launch_every_plant_kind_equals_admt_ros_run(ros2_ws, tmp_path):
     assert m, doc_prr3
     runs, first = [], None
     with contextlib.ExitStack() as stack:
-        for name in PER_KIND:
+        for name in names:
             da = stack.enter_context(ros_domain())
             dur, a = '0.02', tmp_path / f'{name}_launch'
             cmd = f'{LAUNCH} scenario:={name} duration:={dur} record:={a}'
