@@ -5,8 +5,6 @@ import os
 import shutil
 import struct
 import subprocess
-import sys
-import textwrap
 import zlib
 from pathlib import Path
 
@@ -21,6 +19,7 @@ from admt_ros.bag.reader import BagReader
 from admt_ros.bag.reindex import reindex
 from admt_ros.bag.writer import BagError, BagWriteError, BagWriter
 from admt_ros.cli import main as cli
+from bounded import bounded
 
 BAGS = Path(__file__).resolve().parents[1] / 'bags'
 JS = 'sensor_msgs/msg/JointState'
@@ -171,25 +170,6 @@ def test_summary_claims_are_never_reported_as_counts(tmp_path):
 
 
 # --------------------------------------------------------------------------- bounds (item 3)
-def _bounded(code, tmp_path, env=None, timeout=60):
-    """Run ``code`` in a fresh interpreter; returns (its JSON output, peak RSS in MB)."""
-    script = tmp_path / 'bounded.py'
-    script.write_text(textwrap.dedent(f'''
-        import json, sys
-        sys.path.insert(0, {str(ROOT / 'test')!r})
-        out = {{}}
-        {textwrap.indent(textwrap.dedent(code), '        ').strip()}
-        out['rss_mb'] = [int(ln.split()[1]) / 1024 for ln in open('/proc/self/status')
-                         if ln.startswith('VmHWM:')][0]   # ru_maxrss would carry the parent's peak
-        print(json.dumps(out))
-    '''))
-    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=timeout,
-                       env={**os.environ, **(env or {})}, cwd=ROOT)
-    assert p.returncode == 0 and 'Traceback' not in p.stderr, p.stderr
-    out = json.loads(p.stdout.strip().splitlines()[-1])
-    return out, out['rss_mb']
-
-
 def _bomb_bag(path, compression, declared, real):
     payload = mc.cdr(bytes(8))
     inner = mc.schema(1, 'std_msgs/msg/Empty', 'uint8 structure_needs_at_least_one_member\n') + \
@@ -214,7 +194,7 @@ def test_decompression_is_bounded_by_declared_size_and_memory_cap(tmp_path, comp
                 r = BagReader({str(tmp_path)!r} + '/' + name + '.mcap', verify=verify)
                 out[name + str(verify)] = [sum(1 for _ in r.messages()), r.problems]
     '''
-    out, rss = _bounded(code, tmp_path)
+    out, rss = bounded(code, tmp_path)
     assert rss < 250, rss
     for verify in ('False', 'True'):
         n, probs = out['honest' + verify]
@@ -231,9 +211,9 @@ def test_memory_cap_is_configurable(tmp_path):
         r = BagReader({str(tmp_path / 'b.mcap')!r}, verify=True)
         out['n'], out['p'] = r.message_count, r.problems
     '''
-    out, _ = _bounded(code, tmp_path, env={'ADMT_BAG_MEMORY_CAP_MB': '16'})
+    out, _ = bounded(code, tmp_path, env={'ADMT_BAG_MEMORY_CAP_MB': '16'})
     assert out['n'] == 2 and any('memory cap of 16.0 MiB' in p for p in out['p'])
-    out, _ = _bounded(code, tmp_path, env={'ADMT_BAG_MEMORY_CAP_MB': '32'})
+    out, _ = bounded(code, tmp_path, env={'ADMT_BAG_MEMORY_CAP_MB': '32'})
     assert out['n'] == 2 and not any('memory cap' in p for p in out['p'])   # 24 MiB of zeros: a valid, odd chunk
 
 
@@ -250,7 +230,7 @@ def test_damaged_files_are_streamed_not_read_whole(tmp_path):
         r = BagReader({str(f)!r})
         out['n'], out['p'] = sum(1 for _ in r.messages()), r.problems
     '''
-    out, rss = _bounded(code, tmp_path)
+    out, rss = bounded(code, tmp_path)
     assert out['n'] == 1 and any('nothing readable after it' in p for p in out['p'])
     assert rss < 200, rss
 
@@ -411,7 +391,7 @@ def test_writer_under_a_file_size_limit_in_a_subprocess(tmp_path):
         out['durable'] = w.durable_count
         w.close()
     '''
-    out, _ = _bounded(code, tmp_path)
+    out, _ = bounded(code, tmp_path)
     assert out['error'] and 'File too large' in out['error']
     r = BagReader(tmp_path / 'bag', verify=True)
     assert r.message_count == r.metadata['message_count'] == out['durable'] > 0
@@ -510,7 +490,7 @@ def test_undecodable_messages_are_counted_not_listed_one_by_one(tmp_path):
     assert any('7 more undecodable messages (10 in all)' in p for p in r.problems)
 
 
-def test_a_file_of_countless_tiny_chunks_is_bounded(tmp_path, monkeypatch):
+def test_a_file_of_countless_tiny_chunks_isbounded(tmp_path, monkeypatch):
     monkeypatch.setenv('ADMT_BAG_MEMORY_CAP_MB', '1')             # 4096 chunks at the most
     inner = [mc.schema(1, 'std_msgs/msg/Empty', 'uint8 structure_needs_at_least_one_member\n'),
              mc.channel(1, 1, '/x')]

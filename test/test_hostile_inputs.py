@@ -23,6 +23,7 @@ from admt_ros.bag.cdr import CdrError, Codec
 from admt_ros.bag.reader import BagReader
 from admt_ros.bag.writer import BagError
 from admt_ros.cli import main as cli
+from bounded import bounded
 
 SEED = 2121
 ROOT = Path(__file__).resolve().parents[1]
@@ -123,27 +124,11 @@ def test_seeded_variants_lose_nothing_readable(kind, comp, chunk, lie, at, tmp_p
         assert any('not verified' in p for p in v.problems)
 
 
-def _bounded(code, tmp_path, timeout=60):
-    script = tmp_path / 'bounded.py'
-    script.write_text(textwrap.dedent(f'''
-        import json, sys
-        sys.path.insert(0, {str(ROOT / 'test')!r})
-        out = {{}}
-        {textwrap.indent(textwrap.dedent(code), '        ').strip()}
-        out['rss_mb'] = [int(ln.split()[1]) / 1024 for ln in open('/proc/self/status')
-                         if ln.startswith('VmHWM:')][0]
-        print(json.dumps(out))
-    '''))
-    p = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
-    assert p.returncode == 0 and 'Traceback' not in p.stderr, p.stderr
-    return json.loads(p.stdout.strip().splitlines()[-1])
-
-
 def test_record_count_bombs_stay_under_200_mb(tmp_path):
     """8 M empty records in one 248 MiB zstd chunk (a 34 KB file) used to take 1.3 GB in
     ``bag info`` and time out in convert; 3 M in a 93 MiB chunk (under the cap) too. Both
     are refused with one problem each, peak RSS under 200 MB (2 x input + 200 MB)."""
-    out = _bounded(f'''
+    out, _ = bounded(f'''
         import hostile_cases as hc
         from admt_ros.bag.reader import BagReader
         from admt_ros.bag.writer import BagError
