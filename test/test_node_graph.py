@@ -406,7 +406,10 @@ def test_topics_nobody_subscribes_wait_for_a_subscriber(ros_domain):
         g.close()
 
 
-@pytest.mark.parametrize('wait', [50.0, 0.0])
+# 5000 periods (5 s of wall time): held commands are 0 unless an answer takes longer than only a
+# hang does. With 50 periods (50 ms) one answer in a fresh-clone CI run came 50 ms late (the
+# controller shares the GIL with the plant in this process, and 4 xdist workers share 2 cores).
+@pytest.mark.parametrize('wait', [5000.0, 0.0])
 def test_realtime_waits_for_a_slow_controller_or_counts_held_commands(ros_domain, monkeypatch, wait):
     """A controller that answers 1.5 periods after each state, in its own executor: with
     command_wait the plant steps on every answer and falls behind real time (said, counted);
