@@ -79,6 +79,16 @@ def annotate_timings(text: str) -> str:
     return re.sub(r'```bash\n.*?```', block, text, flags=re.S)
 
 
+def _fresh_clone(doc) -> str:
+    """The sentence on `make demo` and `make test` from nothing (docs/timings.json's fresh_clone)."""
+    f = doc.get('fresh_clone') or {}
+    if not f:
+        return '`make demo` on a fresh machine adds its `pip install` (not measured) to the cold figure.'
+    return (f"From nothing ({f['date']}, load {f['load']}, {f['how']}): `make demo` took {f['make_demo_s']} s "
+            f"in all (venv, `pip install` with an empty pip cache, then the cold run), and `make test` "
+            f"(`bash .ci/run`) {f['make_test_s']} s, {f['pytest_s']} s of it the test suite.")
+
+
 def timings_page():
     """docs/timings.md: the wall-time table of every README command, from docs/timings.json."""
     doc = _timings_doc()
@@ -87,8 +97,7 @@ def timings_page():
             f"Wall time on {m.get('cores', '?')} cores, measured by `docs/scripts/timings.py` "
             f"({m.get('date', 'not yet measured')}; it writes `docs/timings.json`, from which this table is built). "
             '*Cold*: the commands in README order straight after installing (an empty numba cache: the first run of '
-            'a plant compiles its kernels); *warm*: the same commands again. `make demo` on a fresh machine adds '
-            'its `pip install` (about 4 min) to the cold figure. The *load* columns are the machine\'s 1-min load '
+            'a plant compiles its kernels); *warm*: the same commands again. ' + _fresh_clone(doc) + ' The *load* columns are the machine\'s 1-min load '
             'average when each command started: the timing machine was shared with other work, so figures taken '
             'under a load above the core count are upper bounds.'
             + (f" {doc['note']}" if doc.get('note') else ''), '',

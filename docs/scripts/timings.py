@@ -38,7 +38,7 @@ BIN = Path(sys.executable).parent
 
 # command (as the README writes it, comment stripped) -> why it is not timed here
 NOT_TIMED = {
-    'make test': 'the whole test suite',
+    'make test': 'the whole test suite (from nothing: the figures above the table)',
     'admt-ros sweep continuum_smbsc_gains --out out/gains --scheduler tcp://HOST:8786': 'needs a Dask cluster',
 }
 NOT_TIMED_PATTERNS = {
@@ -144,6 +144,8 @@ def main(argv=None) -> int:
         timed = [c for c in timed if any(t in c for t in args.only)]
     old = json.loads(OUT.read_text()) if OUT.exists() else {}
     doc = {'commands': dict(old.get('commands', {}))}
+    if 'fresh_clone' in old:       # measured by hand from a fresh clone (see build_readme._fresh_clone)
+        doc['fresh_clone'] = old['fresh_clone']
     t_start = time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())
     load0 = os.getloadavg()
 
