@@ -43,7 +43,7 @@ from ..core.params import ParameterError, coerce, validate
 from ..core.sim import dt_to_ns
 from . import msgs
 from .node_util import JitNotice, NameGuard, Throttle, declare, kind_main, params_result, refuse_undeclared
-from .stepping import REALTIME_GRACE_S, Stepper  # noqa: F401 (REALTIME_GRACE_S: re-exported)
+from .stepping import COUNTS, REALTIME_GRACE_S, Stepper  # noqa: F401 (REALTIME_GRACE_S: re-exported)
 #: wall time a publisher of effort_command without ~/ready is given to match before it is bound
 BIND_SETTLE_S = 0.5
 #: wall time a publisher that is no controller (no ~/ready, no joint_states subscription, not an
@@ -457,9 +457,7 @@ class PlantNode(Node):
             v['cpu_to_first_step_s'] = self._c_first
         if not self.lockstep:
             v['max_lateness_s'] = self.stepper.max_late
-        for key in ('late_steps', 'late_steps_after_grace', 'held_commands', 'rejected_commands',
-                    'foreign_commands', 'stale_commands', 'resets'):
-            v[key] = c[key]
+        v.update((key, c[key]) for key in COUNTS if key != 'steps')     # the stepper's counts
         v['controller'] = self.bound or ('(unbound: any publisher)' if self.unbound else '')
         if self.unbound:
             v['unbound_commands'] = c['unbound_commands']
