@@ -40,6 +40,7 @@ from .core import graph as graph_mod
 from .core import registry
 from .core import scenario as scn
 from .core.sim import SimResult, dt_to_ns
+from .ros.stepping import IMPERSONATED_EXIT
 
 #: the pool's default: ids 1-100 (0 is every ROS user's default domain)
 DEFAULT_DOMAIN_BASE, DEFAULT_DOMAIN_POOL = 1, 100
@@ -512,7 +513,8 @@ class _Run:
     def _watch_command_publishers(self):
         """Every publisher on <ns>/effort_command that is not the bound controller (a stray,
         or a node impersonating it by copying its frame_id): named in the result and warned
-        about by `admt-ros run` (its commands are also left out of the signals)."""
+        about by `admt-ros run` (its commands are also left out of the signals). The plant
+        itself stops on an impersonator's commands (exit IMPERSONATED_EXIT)."""
         spec = self.spec
         if spec is None or spec.controller is None:
             return
@@ -791,7 +793,12 @@ class _Subprocess(_Run):
                 self.spin_until(lambda: procs['bag_recorder'].poll() is not None, 30.0)
             self._wait_collected()
             self._check_domain(final=True)
-            if prc != 0:
+            if prc == IMPERSONATED_EXIT:       # its one ERROR line, however long, not an 800-character tail
+                logs[plant].flush()
+                logs[plant].seek(0)
+                err = _last_line(logs[plant].read())
+                err = err[err.find('impersonated controller:'):] if 'impersonated controller:' in err else err
+            elif prc != 0:
                 err = _tail(logs[plant])
             done = True
         finally:

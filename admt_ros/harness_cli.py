@@ -2,7 +2,9 @@
 
 Exit status: 0 ok; 1 the graph failed (a node died, timeout); 2 bad input or a domain that
 already runs admt_ros nodes; 3 the plant stopped on a model error; 4 the lockstep plant timed
-out waiting for commands; 5 messages were lost (recording or collection incomplete).
+out waiting for commands or the controller died; 5 messages were lost (recording or collection
+incomplete); 6 the recorder died; 7 the plant refused commands under the bound controller's name
+that it never sends while another node publishes on the command topic (impersonation).
 """
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 from .core.cliargs import int_range, positive
+from .ros.stepping import IMPERSONATED_EXIT
 
 
 def add_arguments(p):
@@ -219,5 +222,8 @@ def run(args) -> int:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(summary, indent=2, default=str))
     if res.plant_error is not None:
+        if res.plant_exit == IMPERSONATED_EXIT:       # the plant refused commands it cannot attribute
+            print(f'admt-ros run: error: {res.plant_error}', file=sys.stderr)
+            return IMPERSONATED_EXIT
         return 4 if res.plant_exit == 4 else 3
     return 5 if res.lost else 0

@@ -689,3 +689,72 @@ _config('study_grid_1e4x1e4', T, 'error')(lambda r: (_ST + 'grid: {product: {spe
                                                      'track_seed: {arange: [0, 9999, 1]}}}\n').encode())
 _config('study_anchor_bomb', T, 'error')(lambda r: (_anchor_bomb() + _ST + 'grid: {product: {speed: *a8}}\n').encode())
 _config('study_ok', T, 'ok')(lambda r: (_ST + 'grid: {product: {speed: [10.0, 20.0]}}\n').encode())
+
+
+# --------------------------------------------------------------------------- live graph
+class CommandMimic:
+    """A foreign node beside a live graph: from the first state it sees on ``<ns>/joint_states``
+    (the plant has started, bound to its controller) it publishes ``<ns>/effort_command`` and
+    answers every state with ``effort`` on the plant's command names, stamped like the state,
+    under ``frame_id`` (the bound controller's name: an impersonator; another name: a stray).
+    Runs in a thread with a context of its own on ``domain``; ``gid`` is its publisher's GID as
+    its own view of the graph lists it."""
+
+    def __init__(self, domain, ns, names, frame_id, node_name='imposter', effort=50.0, every=1):
+        import threading
+        self.domain, self.ns, self.names, self.frame_id = domain, ns, list(names), frame_id
+        self.node_name, self.effort, self.every = node_name, effort, every
+        self.sent = self.states = 0
+        self.gid = None
+        self.pub = None
+        self._stop = threading.Event()
+        self._ready = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self):
+        self._thread.start()
+        assert self._ready.wait(60), 'the mimic node did not start'
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join(30)
+
+    def _run(self):
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+        from sensor_msgs.msg import JointState
+
+        from admt_ros.ros.msgs import QOS as Q
+        from admt_ros.ros.stepping import gid_hex
+        ctx = Context()
+        rclpy.init(context=ctx, domain_id=self.domain)
+        node = rclpy.create_node(self.node_name, context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+        topic = f'{self.ns}/effort_command'
+
+        def on_state(msg):
+            self.states += 1
+            if self.pub is None:
+                self.pub = node.create_publisher(JointState, topic, Q)
+            if self.states % self.every:
+                return
+            cmd = JointState(name=self.names, effort=[self.effort] * len(self.names))
+            cmd.header.stamp = msg.header.stamp
+            cmd.header.frame_id = self.frame_id
+            self.pub.publish(cmd)
+            self.sent += 1
+        node.create_subscription(JointState, f'{self.ns}/joint_states', on_state, Q)
+        self._ready.set()
+        try:
+            while not self._stop.is_set():
+                ex.spin_once(timeout_sec=0.01)
+                if self.pub is not None and self.gid is None:
+                    mine = [i for i in node.get_publishers_info_by_topic(topic) if i.node_name == self.node_name]
+                    self.gid = gid_hex(mine[0].endpoint_gid) if mine else None
+        finally:
+            ex.shutdown()
+            node.destroy_node()
+            rclpy.shutdown(context=ctx)

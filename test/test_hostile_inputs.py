@@ -502,3 +502,52 @@ def test_stray_commands_are_counted_not_decoded_into_the_signals():
     m = {f'{spec.ns}/joint_states': js, f'{spec.ns}/effort_command': stray + own}
     r = signals_from_messages(spec, m)
     assert (r.u == 1.0).all() and foreign_commands(spec, m) == 3
+
+
+def _run_beside(domain, frame_id, tmp_path, capfd, node_name, **mimic):
+    """`admt-ros run continuum_circle_smbsc` (in-process) with a CommandMimic on its domain."""
+    from admt_ros.core import graph as g, scenario as scn
+    spec = g.build(scn.load('continuum_circle_smbsc'))
+    with hc.CommandMimic(domain, spec.ns, spec.command_names, frame_id, node_name=node_name, **mimic) as m:
+        with deadline(300):
+            rc = cli(['run', 'continuum_circle_smbsc', '--mode', 'inprocess', '--domain-id', str(domain),
+                      '--duration', '4', '--json', str(tmp_path / 'run.json')])
+    out = capfd.readouterr()
+    assert 'Traceback' not in out.out + out.err
+    return rc, out.err, json.loads((tmp_path / 'run.json').read_text()), m, spec
+
+
+def test_a_node_impersonating_the_controller_is_refused(ros_domain, tmp_path, capfd):
+    """A node that copies the bound controller's frame_id and answers the states (seeded: which
+    of them, with what effort) drove the plant: its duplicates were counted 'stale' and the run
+    exited 0. The plant now stops on the first command under that name that the controller
+    never sends, with one ERROR line naming the impersonator and its GID as the graph lists
+    it; `admt-ros run` exits 7 with that line."""
+    import random
+    rng = random.Random(SEED)
+    every, effort = rng.choice([1, 2, 3]), rng.uniform(20.0, 80.0)
+    rc, err, summary, m, spec = _run_beside(ros_domain, '/continuum/smbsc_controller', tmp_path, capfd,
+                                            'imposter', every=every, effort=effort)
+    assert m.sent > 0 and m.gid is not None
+    assert rc == 7, err[-2000:]
+    line = [ln for ln in err.splitlines() if ln.startswith('admt-ros run: error: ')]
+    assert len(line) == 1, err[-2000:]
+    assert line[0].startswith('admt-ros run: error: impersonated controller: ')
+    assert f'/imposter (GID {m.gid})' in line[0] and '/continuum/smbsc_controller (GID ' in line[0]
+    assert '1 effort_command(s) under the name of the bound controller' in line[0]
+    plant_err = [ln for ln in err.splitlines() if '[ERROR]' in ln and 'impersonated controller' in ln]
+    assert len(plant_err) == 1                       # the plant's own ERROR line, once
+    assert summary['plant_error'].startswith('impersonated controller:')
+    assert '/imposter' in summary['stray_publishers']
+
+
+def test_a_stray_in_its_own_name_is_counted_not_refused(ros_domain, tmp_path, capfd):
+    """The same node in a name of its own stays a stray: counted foreign, warned, the run
+    completes with exit 0 (no false refusal)."""
+    rc, err, summary, m, spec = _run_beside(ros_domain, '/stray', tmp_path, capfd, 'stray')
+    assert m.sent > 0 and m.gid is not None
+    assert rc == 0, err[-2000:]
+    assert 'impersonated' not in err
+    assert summary['foreign_commands'] > 0 and '/stray' in summary['stray_publishers']
+    assert f'another publisher on /continuum/effort_command: /stray (GID {m.gid})' in err
+    assert summary['plant_error'] is None

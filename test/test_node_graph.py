@@ -156,6 +156,38 @@ def test_foreign_commands_are_rejected_and_counted(ros_domain):
     np.testing.assert_array_equal(plant.x[:8], b.q[-1])          # the intruder changed nothing
 
 
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_resets_beside_a_stray_are_not_taken_for_impersonation(ros_domain, mode):
+    """With another publisher on effort_command (a stray in its own name, so the plant watches
+    for impersonation), ~/reset restarts the controller's stamps at t = 0, some of its answers
+    to the states before the reset still on their way, twice back to back as well: no command
+    is taken for an impersonator's, the run ends normally."""
+    import hostile_cases as hc
+    from std_srvs.srv import SetBool, Trigger
+    g = Graph(ros_domain)
+    try:
+        s, plant, ctrl = _fl_graph(g, 0.6, time_mode=mode, start_paused=True)
+        with hc.CommandMimic(ros_domain, '/continuum', plant.command_names, '/stray', node_name='stray'):
+            cli = g.add(rclpy.create_node('operator', context=g.ctx))
+            reset = cli.create_client(Trigger, '/continuum/continuum_plant/reset')
+            pause = cli.create_client(SetBool, '/continuum/continuum_plant/pause')
+            assert g.until(lambda: bool(plant._others))          # the stray is listed: the watch is armed
+            assert g.call(pause, SetBool.Request(data=False)).success
+            assert g.until(lambda: plant.k > 100)
+            for back_to_back in (1, 2, 1):
+                futs = [reset.call_async(Trigger.Request()) for _ in range(back_to_back)]
+                assert g.until(lambda: all(f.done() for f in futs))
+                assert all(f.result().success for f in futs), [f.result().message for f in futs]
+                assert g.until(lambda: plant.k > 100 or plant.finished)
+            assert g.until(lambda: plant.finished)
+        assert plant.error is None and plant.exit_code == 0
+        assert plant.counts['resets'] == 4 and ctrl.counts['law_resets'] >= 3
+        assert plant.counts['unattributable_commands'] == 0
+        assert plant.counts['foreign_commands'] > 0 and '/stray' in plant._others.values()
+    finally:
+        g.close()
+
+
 def test_runtime_parameters_set_take_effect_or_are_refused(ros_domain):
     from rcl_interfaces.msg import Parameter as P
     from rcl_interfaces.msg import ParameterType, ParameterValue

@@ -303,3 +303,93 @@ def test_the_plant_nodes_windowed_real_time_factor_leaves_paused_time_out(monkey
     assert PlantNode._windowed_rate(n)['real_time_factor'] == 1.0
     now[0], n.counts['steps'] = 12.6, 800 + 1021        # 1.021 s sim in 0.3 s: 3.403
     assert PlantNode._windowed_rate(n)['real_time_factor'] == 3.403
+
+
+# ---------------------------------------------------------------------------- impersonation evidence
+def _genuine_run(rng, watch, events=4000, lag=0.5, p_reset=0.01, p_skip=0.02):
+    """A plant publishing states (with resets, some right after another or at t = 0) and a
+    controller answering each it receives once, in order, after a random lag; the answers the
+    watch flags (none may be: the controller sends them all)."""
+    from collections import deque
+    k, inflight, flagged = 0, deque([0]), []
+    for _ in range(events):
+        r = rng.random()
+        if r < p_reset:
+            watch.reset(k * DT_NS)
+            k = 0
+            inflight.append(0)
+        elif r < lag and inflight:
+            t = inflight.popleft()
+            if rng.random() >= p_skip:          # a state the controller never got (a full queue): no answer
+                flagged += [t] if watch.check(t) else []
+        else:
+            k += 1
+            inflight.append(k * DT_NS)
+    while inflight:
+        t = inflight.popleft()
+        flagged += [t] if watch.check(t) else []
+    return flagged
+
+
+def test_answer_watch_never_flags_the_controller_across_resets():
+    """Seeded (2121): 40 runs of 4000 events with resets every ~100 events (in-flight answers
+    from before a reset arrive after it, resets back to back and at t = 0): nothing flagged."""
+    import random
+
+    from admt_ros.ros.stepping import AnswerWatch
+    rng = random.Random(2121)
+    for _ in range(40):
+        assert _genuine_run(rng, AnswerWatch(), p_reset=rng.choice([0.0, 0.01, 0.05, 0.3])) == []
+
+
+def test_answer_watch_flags_a_second_answer_or_an_older_stamp():
+    from admt_ros.ros.stepping import AnswerWatch
+    w = AnswerWatch()
+    assert not w.check(0) and not w.check(DT_NS)
+    assert w.check(DT_NS)                                   # a second answer to t_1
+    assert w.check(0)                                       # older than the newest
+    assert not w.check(2 * DT_NS)
+    # a reset at t_49 with the answer to it in flight: it, then the new episode's t_0 pass; a
+    # second t_0 does not
+    w = AnswerWatch()
+    for k in range(49):
+        assert not w.check(k * DT_NS)
+    w.reset(49 * DT_NS)
+    assert not w.check(49 * DT_NS) and not w.check(0) and not w.check(DT_NS)
+    assert w.check(0)
+    # two resets at t = 0: three answers to t_0 pass, a fourth does not
+    w = AnswerWatch()
+    assert not w.check(0)
+    w.reset(0)
+    w.reset(0)
+    assert not w.check(0) and not w.check(0) and w.check(0)
+    # once a stamp passes every earlier episode's states no drop is left for an impersonator
+    # (here the controller never got the states t_4..t_9 nor the new episode's first ten)
+    w = AnswerWatch()
+    for k in range(4):
+        w.check(k * DT_NS)
+    w.reset(9 * DT_NS)
+    assert not w.check(10 * DT_NS) and w.check(10 * DT_NS)
+
+
+def test_answer_watch_catches_an_impersonator_answering_every_state():
+    """Seeded (2121): a second sender answering every state under the same name, its answers
+    interleaved at random with the controller's: flagged within the first states."""
+    import random
+
+    from admt_ros.ros.stepping import AnswerWatch
+    rng = random.Random(2121)
+    for _ in range(20):
+        w = AnswerWatch()
+        answers = []
+        for k in range(50):
+            pair = [k * DT_NS, k * DT_NS]
+            rng.shuffle(pair)
+            answers += pair
+        first = next(i for i, t in enumerate(answers) if w.check(t))
+        assert first == 1                                   # the second answer to t_0
+
+
+def test_gid_hex_is_the_graphs_spelling():
+    from admt_ros.ros.stepping import gid_hex
+    assert gid_hex([1, 15, 120, 253] + [0] * 12) == '01.0f.78.fd.' + '.'.join(['00'] * 12)

@@ -10,6 +10,12 @@ command is accepted and counted per publisher (its header.frame_id), in realtime
 command, in lockstep stepping the plant once each (docs/conventions.md, "Commands"). Then publish
 the state at t = 0 once.
 
+While bound, every other publisher of effort_command (by GID: the bound controller's is taken
+from the graph at binding) is named once (WARN, /diagnostics). A command under the bound
+controller's name that it never sends (a second answer to a state, or an older stamp:
+:class:`~admt_ros.ros.stepping.AnswerWatch`) while another publisher is matched is an
+impersonator's: the plant stops with one ERROR line and exit status ``IMPERSONATED_EXIT`` (7).
+
 lockstep: each state t_k is published once; the bound controller's command stamped t_k steps
 the plant to t_{k+1}. realtime: step k runs at wall start + k dt / real_time_factor with the
 latest command. With a bound controller the step waits, up to ``command_wait`` periods from
@@ -43,7 +49,8 @@ from ..core.params import ParameterError, coerce, validate
 from ..core.sim import dt_to_ns
 from . import msgs
 from .node_util import JitNotice, NameGuard, Throttle, declare, kind_main, params_result, refuse_undeclared
-from .stepping import COUNTS, REALTIME_GRACE_S, Stepper  # noqa: F401 (REALTIME_GRACE_S: re-exported)
+from .stepping import (COUNTS, IMPERSONATED_EXIT, REALTIME_GRACE_S, AnswerWatch, Stepper,  # noqa: F401
+                       gid_hex)  # (REALTIME_GRACE_S: re-exported)
 #: wall time a publisher of effort_command without ~/ready is given to match before it is bound
 BIND_SETTLE_S = 0.5
 #: wall time a publisher that is no controller (no ~/ready, no joint_states subscription, not an
@@ -105,6 +112,11 @@ class PlantNode(Node):
         self.error = None
         self.refusal = None
         self.bound = None                   # fully qualified name of the bound controller
+        self._bound_gids = frozenset()      # its effort_command publisher GID(s), from the graph at bind
+        self._others = {}                   # GID -> node of every other effort_command publisher seen bound
+        self._others_seen = {}              # GID -> wall time first listed (a name the graph lacks waits 1 s)
+        self._others_logged = set()
+        self.answers = AnswerWatch()        # commands under the bound name that it never sends
         self.last_state_t_ns = None         # stamp of the last joint_states published
         self.episode = 0
         self.counts = self.stepper.counts
@@ -112,11 +124,12 @@ class PlantNode(Node):
         self.unbound = False                # started without a controller: any publisher's command counts
         self._senders = {}                  # unbound: commands accepted per publisher (header.frame_id)
         self.counts['unbound_commands'] = 0
+        self.counts['unattributable_commands'] = 0
         self._paused_at = None              # wall time of the last pause (None: not paused)
         self._paused_s = 0.0                # wall time paused since the first step
         self._window = None                 # (wall, steps, paused_s) at the last periodic /diagnostics
         self._closed = False
-        self._warn = {k: Throttle(2.0) for k in ('reject', 'foreign', 'late', 'nocmd', 'wait', 'held')}
+        self._warn = {k: Throttle(2.0) for k in ('reject', 'foreign', 'late', 'nocmd', 'wait', 'held', 'unattributable')}
         self._faults_logged = set()         # model faults ('fault:' diagnostics) already logged
         self._w_first = self._w_last = None
         self._start_paused = self.cfg['start_paused']
@@ -223,7 +236,7 @@ class PlantNode(Node):
         """Bind the controller (see module doc); returns what is missing, or None when bound."""
         topic = self.sub_cmd.topic_name
         infos = self.get_publishers_info_by_topic(topic)
-        fqns = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos})
+        fqns = sorted({_fqn(i) for i in infos})
         if not fqns:
             return f'a controller publishing {topic}'
         if self.sub_cmd.get_publisher_count() < 1:
@@ -245,30 +258,32 @@ class PlantNode(Node):
                     res = fut.result()
                     c['future'] = None
                     if res is not None and res.success and res.message == fqn:
-                        return self._bind(fqn, 'handshake')
+                        return self._bind(fqn, 'handshake', infos)
                     c['why'] = res.message if res is not None else 'no answer'
                 if c['future'] is None and c['client'].service_is_ready():
                     c['future'] = c['client'].call_async(Trigger.Request())
             elif now - c['seen'] >= settle:
-                subs = {f'{i.node_namespace.rstrip("/")}/{i.node_name}'
-                        for i in self.get_subscriptions_info_by_topic(self.pub_js.topic_name)}
+                subs = {_fqn(i) for i in self.get_subscriptions_info_by_topic(self.pub_js.topic_name)}
                 if fqn in subs:
-                    return self._bind(fqn, 'none')
+                    return self._bind(fqn, 'none', infos)
                 if fqn not in self._guard.announced and now - c['seen'] >= UNBOUND_SETTLE_S:
                     return self._start_unbound(fqns)
         why = '; '.join(f'{f}: {c["why"]}' for f, c in self._cands.items() if c.get('why'))
         return f'a ready controller among {", ".join(fqns)}' + (f' ({why})' if why else '')
 
-    def _bind(self, fqn, how):
+    def _bind(self, fqn, how, infos):
         self._say_hello()
         self.bound = fqn
+        # its publisher's GID, as the graph shows it now: every other GID on the topic is somebody else
+        self._bound_gids = frozenset(gid_hex(i.endpoint_gid) for i in infos if _fqn(i) == fqn)
         self.stepper.controller_bound = True
         for c in self._cands.values():
             if c['client'] is not None:
                 self.destroy_client(c['client'])
         self._cands = {}
         if how == 'handshake':
-            self.get_logger().info(f'bound to controller {fqn} (~/ready handshake)')
+            self.get_logger().info(f'bound to controller {fqn} (~/ready handshake; effort_command GID '
+                                   f'{", ".join(sorted(self._bound_gids))})')
         else:
             self.get_logger().info(f'bound to {fqn}: it offers no ~/ready, so no handshake was possible; '
                                    f'bound after {BIND_SETTLE_S:g} s of discovery')
@@ -459,6 +474,10 @@ class PlantNode(Node):
             v['max_lateness_s'] = self.stepper.max_late
         v.update((key, c[key]) for key in COUNTS if key != 'steps')     # the stepper's counts
         v['controller'] = self.bound or ('(unbound: any publisher)' if self.unbound else '')
+        if self.bound is not None:
+            v['unattributable_commands'] = c['unattributable_commands']
+            if self._others:
+                v['other_command_publishers'] = ', '.join(f'{f} (GID {g})' for g, f in sorted(self._others.items()))
         if self.unbound:
             v['unbound_commands'] = c['unbound_commands']
             for who, n in self._senders.items():
@@ -677,7 +696,66 @@ class PlantNode(Node):
             t_ns = msgs.stamp_ns(msg.header.stamp)
             if self.bound is None:
                 self._count_sender(frame)
+                return self.stepper.on_command(t_ns, u)
+        if self.answers.check(t_ns) and self._unattributable(t_ns):
+            return
         self.stepper.on_command(t_ns, u)
+
+    def _unattributable(self, t_ns) -> bool:
+        """A command under the bound controller's name that it never sends (AnswerWatch). With
+        another publisher matched on the topic the commands under that name can no longer be
+        attributed: the plant stops, one ERROR line, exit IMPERSONATED_EXIT (True). Alone on the
+        topic the controller itself sent it (it does not, but a controller of another package
+        might): counted, warned, passed on to the stepper as before (False)."""
+        c = self.counts
+        c['unattributable_commands'] += 1
+        matched = self.sub_cmd.get_publisher_count()
+        others = self._list_others() if self._others or matched > len(self._bound_gids) else {}
+        unnamed = matched - len(self._bound_gids) - len(others)
+        if not others and unnamed <= 0:
+            if self._warn['unattributable']():
+                self.get_logger().warning(f'effort_command from {self.bound} stamped t={t_ns * 1e-9:.6f} s answers '
+                                          'a state it answered before, or an older one, and no other publisher is '
+                                          f"on the topic ({c['unattributable_commands']} so far)")
+            return False
+        who = ', '.join(f'{f} (GID {g})' for g, f in sorted(others.items(), key=lambda gf: (gf[1], gf[0])))
+        if unnamed > 0:
+            who = ', '.join(filter(None, [who, f'{unnamed} publisher(s) the graph does not list yet']))
+        mine = ', '.join(sorted(self._bound_gids)) or 'unknown'
+        self._others.update(others)
+        self._fail(f'impersonated controller: {c["unattributable_commands"]} effort_command(s) under the name of the '
+                   f'bound controller {self.bound} (GID {mine}) that it never sends (stamped t={t_ns * 1e-9:.6f} s: '
+                   f'a second answer to a state, or an older one) while {who} also publish(es) on '
+                   f'{self.sub_cmd.topic_name}: its commands can no longer be attributed; stopped at '
+                   f't={self.t_ns * 1e-9:.6f} s', code=IMPERSONATED_EXIT)
+        return True
+
+    def _list_others(self) -> dict:
+        """The command topic's publishers now on the graph whose GID is not the bound controller's."""
+        out = {}
+        for i in self.get_publishers_info_by_topic(self.sub_cmd.topic_name):
+            g = gid_hex(i.endpoint_gid)
+            if g not in self._bound_gids:
+                out[g] = _fqn(i)
+        return out
+
+    def _watch_publishers(self):
+        """Every 0.1 s while bound: each other publisher of effort_command (GID not the bound
+        controller's) once in a WARN line and a /diagnostics WARN, by node name and GID."""
+        now = time.monotonic()
+        for g, f in self._list_others().items():
+            known = '_NODE_NAME_UNKNOWN_' not in f
+            if known or g not in self._others:
+                self._others[g] = f
+            first = self._others_seen.setdefault(g, now)
+            if g in self._others_logged or not (known or now - first >= 1.0):
+                continue
+            self._others_logged.add(g)
+            self.get_logger().warning(
+                f'another publisher on {self.sub_cmd.topic_name}: {f} (GID {g}); this plant is bound to {self.bound} '
+                f'(GID {", ".join(sorted(self._bound_gids)) or "unknown"}): commands in other names are foreign, '
+                'and ones in its name that it never sends stop the plant')
+            self._diagnostics(DiagnosticStatus.WARN, f'another effort_command publisher: {f} (GID {g})')
 
     def _count_sender(self, frame):
         """A command accepted with no controller bound, counted per publisher (header.frame_id)."""
@@ -703,8 +781,11 @@ class PlantNode(Node):
         return self.stepper.poll()
 
     def _watch(self):
-        """Wall-paced checks: liveness of the lockstep loop, the publisher count, /clock consumers."""
+        """Wall-paced checks: liveness of the lockstep loop, the publisher count, /clock consumers,
+        the other publishers of effort_command."""
         self._refresh_live()
+        if self.bound is not None and self.sub_cmd is not None:
+            self._watch_publishers()
         waited = self.stepper.watch()
         if waited is None:
             return
@@ -732,6 +813,7 @@ class PlantNode(Node):
             res.success, res.message = False, f'stopped on an error: {self.error}'
             return res
         was = self.state
+        self.answers.reset(self.t_ns)       # its newest state: answers to it may still be on their way
         self.x = self.x0.copy()
         self.u_applied = self.zero_u
         self.stepper.reset()
@@ -812,6 +894,11 @@ def main(kind: str, argv=None) -> int:
     return kind_main(kind, 'plant', registry.plant_class, PlantNode, argv, help_sections=lambda: [
         ('node parameters', PLANT_NODE_PARAMS, ''),
         (f'{kind} model parameters (read-only)', registry.plant_class(kind).PARAMS, '')])
+
+
+def _fqn(info) -> str:
+    """The fully qualified node name of a graph endpoint (TopicEndpointInfo)."""
+    return f'{info.node_namespace.rstrip("/")}/{info.node_name}'
 
 
 def _sig(v: float) -> float:

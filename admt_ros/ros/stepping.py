@@ -43,6 +43,10 @@ FREE_RUN_SLICE_S = 0.005
 #: realtime: the shortest slice of catch-up steps per call before yielding [s]
 MIN_TICK_BUDGET_S = 0.002
 
+#: the plant's exit status when commands under the bound controller's name cannot be attributed
+#: (another publisher sends ones it never sends: an impersonator); `admt-ros run` exits with it too
+IMPERSONATED_EXIT = 7
+
 COUNTS = ('steps', 'rejected_commands', 'foreign_commands', 'stale_commands', 'late_steps',
           'late_steps_after_grace', 'held_commands', 'resets')
 
@@ -313,3 +317,50 @@ class Stepper:
         """A new real_time_factor: re-base the wall schedule at it."""
         if self.state == 'running' and not self.lockstep:
             self.run()
+
+
+def gid_hex(gid) -> str:
+    """A DDS endpoint GID (16 bytes) as ``ros2 topic info -v`` prints it: ``01.0f.78.fd...``."""
+    return '.'.join(f'{int(b):02x}' for b in gid)
+
+
+class AnswerWatch:
+    """The commands under the bound controller's name that it never sends (impersonation evidence).
+
+    Message info carries no publisher GID here (and the EventsExecutor cannot give any), so a
+    command is attributed by its ``header.frame_id`` alone; a node that copies the bound
+    controller's name is told apart by what the controller does: it answers each state it
+    receives once, in order (one writer's reliable samples keep their order), so within an
+    episode its stamps strictly increase. A second answer to a stamp already answered, or a stamp
+    older than the newest one under its name, came from somebody else.
+
+    ``~/reset`` publishes t = 0 again: the answers still in flight from before it (stamps up to
+    the newest state published then, the ``horizon``) come first, then the new episode's, which
+    restart lower. So each reset allows one such drop; a stamp newer than every earlier
+    episode's states proves the controller is in the newest episode, with no drop left to allow.
+    Pause and ``~/step`` publish each state once, like stepping, and change nothing here.
+    """
+
+    def __init__(self):
+        self.last = -1          # newest stamp seen under the bound controller's name [ns]
+        self.horizon = -1       # newest state published before the last reset [ns]
+        self.drops = 0          # resets whose restart of the stamps has not been seen yet
+
+    def reset(self, published_t_ns: int):
+        """The plant was reset; ``published_t_ns``: its newest state before the reset."""
+        self.drops += 1
+        if published_t_ns > self.horizon:
+            self.horizon = published_t_ns
+
+    def check(self, t_ns: int) -> bool:
+        """A command stamped ``t_ns`` under the bound name: True if the controller cannot have sent it."""
+        if t_ns > self.last:
+            self.last = t_ns
+            if t_ns > self.horizon:
+                self.drops = 0
+            return False
+        if self.drops:
+            self.drops -= 1
+            self.last = t_ns
+            return False
+        return True
