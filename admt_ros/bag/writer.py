@@ -172,6 +172,21 @@ def default_qos(depth: int = 1000, reliability: str = 'reliable', durability: st
             'avoid_ros_namespace_conventions': False}
 
 
+def qos_profiles(infos, depth: int = 1000) -> list:
+    """The offered QoS of a topic's publishers (rclpy TopicEndpointInfo, read by attribute: no
+    rclpy import here) in the rosbag2 v9 layout; the default profile when there are none. What
+    the recorder stores and what a node writing its own topics (record.dir) stores."""
+    out = []
+    for i in infos:
+        q = i.qos_profile
+        d = default_qos(q.depth or depth,
+                        'reliable' if int(q.reliability) == 1 else 'best_effort' if int(q.reliability) == 2 else 'system_default',
+                        'transient_local' if int(q.durability) == 1 else 'volatile' if int(q.durability) == 2 else 'system_default')
+        d['history'] = 'keep_last' if int(q.history) == 1 else 'keep_all' if int(q.history) == 2 else 'system_default'
+        out.append(d)
+    return out or [default_qos(depth)]
+
+
 def qos_yaml(profiles) -> str:
     """Channel-metadata form (a YAML string), as rosbag2 stores it in the MCAP channel."""
     if not profiles:
@@ -419,6 +434,11 @@ class BagWriter:
         self._pending += len(data) + 31 + len(topic) // 8
         if self._pending >= self.chunk_size or \
                 time.monotonic() - self._last_flush >= self.flush_period:
+            self.flush()
+
+    def flush_if_due(self):
+        """End the open chunk if it is older than ``flush_period`` (an idle writer's crash safety)."""
+        if self._pending and time.monotonic() - self._last_flush >= self.flush_period:
             self.flush()
 
     def flush(self):

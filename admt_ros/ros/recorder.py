@@ -36,7 +36,7 @@ from rclpy.node import Node
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 
 from ..bag import msgdefs
-from ..bag.writer import BagError, BagWriteError, BagWriter, default_qos
+from ..bag.writer import BagError, BagWriteError, BagWriter, default_qos, qos_profiles  # noqa: F401
 from ..core.params import Param, validate
 from .node_util import declare
 
@@ -125,16 +125,7 @@ def graph_topics(node, graph: dict, exclude=None) -> list:
             not (exclude and exclude.search(t))]
 
 
-def _qos_dicts(infos, depth):
-    out = []
-    for i in infos:
-        q = i.qos_profile
-        d = default_qos(q.depth or depth,
-                        'reliable' if int(q.reliability) == 1 else 'best_effort' if int(q.reliability) == 2 else 'system_default',
-                        'transient_local' if int(q.durability) == 1 else 'volatile' if int(q.durability) == 2 else 'system_default')
-        d['history'] = 'keep_last' if int(q.history) == 1 else 'keep_all' if int(q.history) == 2 else 'system_default'
-        out.append(d)
-    return out or [default_qos(depth)]
+_qos_dicts = qos_profiles      # the publishers' offered QoS, as rosbag2 stores it (bag/writer.py)
 
 
 class BagRecorder(Node):
