@@ -36,6 +36,10 @@ PLANT_NODE_PARAMS = (
     Param('name_check_window', 5.0, 'wall time after start-up during which another node with this fully qualified '
           'name on the graph makes this one refuse to run (exit 2); an earlier admt_ros node with this name '
           'makes it refuse whenever its announcement arrives; 0 turns both checks off', 's', 'float', min=0.0),
+    Param('record.dir', '', 'write every message this node produces on its per-step topics to a rosbag2/MCAP bag '
+          'in this directory (created; must be new or empty), whether or not anyone subscribes, through the '
+          "recorder's writer; closed on SIGINT/SIGTERM and at the end (empty: off; admt-ros run --record sets it)",
+          '', 'str'),
     Param('exit_on_end', True, 'exit when duration is reached (false: stay, ~/reset starts again)', '', 'bool'),
 )
 PLANT_RUNTIME = ('real_time_factor', 'command_timeout', 'command_wait', 'lockstep_timeout')
@@ -57,4 +61,8 @@ CONTROLLER_NODE_PARAMS = (
     Param('name_check_window', 5.0, 'wall time after start-up during which another node with this fully qualified '
           'name on the graph makes this one refuse to run (exit 2); an earlier admt_ros node with this name '
           'makes it refuse whenever its announcement arrives; 0 turns both checks off', 's', 'float', min=0.0),
+    Param('record.dir', '', 'write every message this node produces on its per-step topics to a rosbag2/MCAP bag '
+          'in this directory (created; must be new or empty), whether or not anyone subscribes, through the '
+          "recorder's writer; closed on SIGINT/SIGTERM and at the end (empty: off; admt-ros run --record sets it)",
+          '', 'str'),
 )

@@ -176,6 +176,13 @@ class ControllerNode(Node):
         self.published = {p.topic_name: 0 for p in self._out_publishers()}
         self._t_cmd, self._t_ref, self._t_diag = self.pub_cmd.topic_name, self.pub_ref.topic_name, \
             self.pub_diag.topic_name
+        # record.dir: this node writes what it produces on its per-step topics to its own bag
+        # (admt_ros.bag.tap), published or not; /diagnostics stays the recorder's
+        self._tap = None
+        self._tap_summary = None
+        if cfg['record.dir']:
+            from .node_util import open_tap
+            self._tap = open_tap(self, cfg['record.dir'], [p for p in self._out_publishers() if p is not self.pub_diag])
         self.create_service(Trigger, '~/ready', self._srv_ready)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._guard.configure(cfg['name_check_window'])
@@ -278,6 +285,9 @@ class ControllerNode(Node):
         v['t'] = (self._last_t or 0) * 1e-9
         for topic, n in self.published.items():
             v[f'published:{topic}'] = n
+        if self._tap is not None:          # what this node wrote to its own bag (record.dir)
+            for topic, n in self._tap.counts().items():
+                v[f'written:{topic}'] = n
         return v
 
     def _diagnostics(self, level, message):
@@ -307,8 +317,10 @@ class ControllerNode(Node):
                 return
 
     def close(self):
-        """Final 'finished' status and the end log line (SIGINT/SIGTERM, or the harness)."""
+        """Final 'finished' status and the end log line (SIGINT/SIGTERM, or the harness); its own
+        bag (record.dir) is closed in every case, with a log line of what it wrote per topic."""
         if self._closed or self.refusal:
+            self._close_tap()
             return
         self._closed = True
         if self._diag_timer is not None:
@@ -319,6 +331,16 @@ class ControllerNode(Node):
         self.get_logger().info(
             f'finished: answered {c["answered"]} states (last t = {(self._last_t or 0) * 1e-9:.6g} s), law resets '
             f'{c["law_resets"]}, rejected states {c["rejected_states"]}, non-finite commands {c["nonfinite_commands"]}')
+        self._close_tap()
+
+    def _close_tap(self):
+        """Drain and seal this node's bag (record.dir) once; log what it wrote per topic."""
+        if self._tap is None or self._tap_summary is not None:
+            return self._tap_summary
+        from ..bag.tap import format_summary
+        s = self._tap_summary = self._tap.close()
+        (self.get_logger().error if s['error'] else self.get_logger().info)(f'record.dir: {format_summary(s)}')
+        return s
 
     _closed = False
 
@@ -370,20 +392,34 @@ class ControllerNode(Node):
                                         f"({self.counts['nonfinite_commands']} so far)")
             u = np.zeros_like(u)
         pub = self.published
-        self.pub_cmd.publish(self.cmd_codec.encode(t_ns, (), (), u))
+        tap = self._tap                    # record.dir: every message below also goes to our bag
+        if tap is not None:
+            now = time.time_ns()           # log time = publication time (the recorder's: receipt)
+        b = self.cmd_codec.encode(t_ns, (), (), u)
+        self.pub_cmd.publish(b)
         pub[self._t_cmd] += 1
+        if tap is not None:
+            tap.put(self._t_cmd, b, now, t_ns)
         live = self._live
-        if live and t_ns >= self._next_ref_ns:
+        if (live or tap is not None) and t_ns >= self._next_ref_ns:
             if self._ref_every_ns:
                 self._next_ref_ns = (t_ns // self._ref_every_ns + 1) * self._ref_every_ns
-            if self.pub_ref in live:
-                self.pub_ref.publish(self.ref_fill.fill(t_ns, ref.q, ref.qd, ref.qdd))
-                pub[self._t_ref] += 1
+            if tap is not None or self.pub_ref in live:
+                b = self.ref_fill.fill(t_ns, ref.q, ref.qd, ref.qdd)
+                if self.pub_ref in live:
+                    self.pub_ref.publish(b)
+                    pub[self._t_ref] += 1
+                if tap is not None:
+                    tap.put(self._t_ref, b, now, t_ns)
             for tname, o in ref.task.items():
                 p, filler = self.task_pubs[tname]
-                if p in live:
-                    p.publish(filler.fill(t_ns, o))
-                    pub[p.topic_name] += 1
+                if tap is not None or p in live:
+                    b = filler.fill(t_ns, o)
+                    if p in live:
+                        p.publish(b)
+                        pub[p.topic_name] += 1
+                    if tap is not None:
+                        tap.put(p.topic_name, b, now, t_ns)
         self.counts['answered'] += 1
 
     # ------------------------------------------------------------------ parameters

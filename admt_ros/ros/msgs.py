@@ -377,6 +377,11 @@ def clock_msg(t_ns) -> Clock:
     return c
 
 
+def clock_cdr(t_ns) -> bytes:
+    """rosgraph_msgs/Clock as CDR (what a raw subscription receives): header and the stamp."""
+    return b'\x00\x01\x00\x00' + struct.pack('<iI', *ns_to_stamp(int(t_ns)))
+
+
 def diagnostic_array(t_ns, name, hardware_id, level, message, values: dict) -> DiagnosticArray:
     arr = DiagnosticArray()
     set_stamp(arr.header.stamp, t_ns)
@@ -408,6 +413,11 @@ class PublishedCounts:
     def add(self, arr) -> None:
         for st in arr.status:
             counts = {kv.key[10:]: int(kv.value) for kv in st.values if kv.key.startswith('published:')}
+            # a node writing its own bag (record.dir) reports written:<topic>: the bag must hold
+            # the larger of what it sent and what it wrote
+            for kv in st.values:
+                if kv.key.startswith('written:'):
+                    counts[kv.key[8:]] = max(counts.get(kv.key[8:], 0), int(kv.value))
             if not counts:
                 continue
             hid = st.hardware_id

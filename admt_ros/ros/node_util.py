@@ -502,3 +502,43 @@ def kind_main(kind: str, suffix: str, lookup, factory, argv=None, help_sections=
     except ParameterError as exc:
         return fail(name, exc)
     return run_node(lambda: factory(kind), name, argv, help_sections=help_sections)
+
+
+def open_tap(node, directory: str, publishers, encoders=None):
+    """The node's own recording (``record.dir``, admt_ros.bag.tap): a bag part holding every
+    message the node produces on ``publishers``' topics, with the topic metadata the recorder
+    would store (QoS and type hash from the graph's publisher info, the .msg text). A directory
+    that cannot be used: a one-line ParameterError naming ``record.dir``."""
+    from ..bag.tap import BagTap
+    from ..bag.writer import BagError, qos_profiles
+    from ..core.outpaths import check_output
+    from ..core.params import ParameterError
+    check_output('record.dir', directory, 'dir')
+    topics = []
+    for p in publishers:
+        topic = p.topic_name
+        try:
+            infos = node.get_publishers_info_by_topic(topic)
+        except Exception:                   # noqa: BLE001 - fall back to the defaults
+            infos = []
+        h = next((str(i.topic_type_hash) for i in infos
+                  if str(getattr(i, 'topic_type_hash', '')).startswith('RIHS01_')), None)
+        mt = p.msg_type
+        type_name = f'{mt.__module__.split(".")[0]}/msg/{mt.__name__}'
+        topics.append((topic, type_name, qos_profiles(infos, 1000), h))
+    log = node.get_logger()
+
+    def failed(text):
+        log.error(f'{text}; this node stops writing its bag (it keeps running; the summary counts what is '
+                  'NOT RECORDED)')
+    try:
+        return BagTap(directory, topics, encoders=encoders, on_error=failed)
+    except (BagError, OSError) as exc:
+        raise ParameterError('record.dir', str(exc)) from None
+
+
+def cdr_encoder(type_name: str):
+    """Message object -> the exact CDR bytes a raw subscription receives (zero padding;
+    rclpy's serialize_message leaves uninitialised bytes at the end on these wheels)."""
+    from ..bag.cdr import codec_for
+    return codec_for(type_name).encode

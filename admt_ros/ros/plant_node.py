@@ -163,6 +163,15 @@ class PlantNode(Node):
         self._clock_on = False
         self._live = set()
         self._outputs_live = False
+        # record.dir: this node writes what it produces on its per-step topics to its own bag
+        # (admt_ros.bag.tap), published or not; /diagnostics stays the recorder's
+        self._tap = None
+        if self.cfg['record.dir']:
+            from .node_util import cdr_encoder, open_tap
+            taps = [p for p in self._out_publishers() if p is not self.pub_diag]
+            self._tap = open_tap(self, self.cfg['record.dir'], taps,
+                                 {self._t_markers: cdr_encoder('visualization_msgs/msg/MarkerArray')})
+        self._tap_summary = None
 
         self.create_service(Trigger, '~/reset', self._srv_reset)
         self.create_service(SetBool, '~/pause', self._srv_pause)
@@ -429,11 +438,16 @@ class PlantNode(Node):
         if not self.js_codec.finite():
             return self._fail(f't={t:.6f}s: non-finite state; stopped (nothing published)')
         pub = self.published
+        tap = self._tap                    # record.dir: every message below also goes to our bag
+        if tap is not None:
+            now = time.time_ns()           # log time = publication time (the recorder's: receipt)
         self.pub_js.publish(data)          # first: the controller computes while we publish the rest
         pub[self._t_js] += 1
+        if tap is not None:
+            tap.put(self._t_js, data, now, t_ns)
         self.last_state_t_ns = t_ns
         live = self._live
-        if self._outputs_live:
+        if self._outputs_live or tap is not None:
             outs = m.outputs(t, self.x)
             for oname, o in outs.items():
                 if not np.isfinite(o.values).all():
@@ -441,14 +455,26 @@ class PlantNode(Node):
             for oname, o in outs.items():
                 p, filler = self.out_pubs[oname]
                 if p in live:
-                    p.publish(filler.fill(t_ns, o))
+                    b = filler.fill(t_ns, o)
+                    p.publish(b)
                     pub[p.topic_name] += 1
-        if self._marker_every and k % self._marker_every == 0 and self.pub_markers in live:
-            self.pub_markers.publish(msgs.marker_array(m.markers(t, self.x), t_ns))
-            pub[self._t_markers] += 1
-        if self._clock_on and k % self._clock_every == 0:
-            self.pub_clock.publish(msgs.clock_msg(t_ns))
-            pub[self._t_clock] += 1
+                    if tap is not None:
+                        tap.put(p.topic_name, b, now, t_ns)
+                elif tap is not None:
+                    tap.put(p.topic_name, filler.fill(t_ns, o), now, t_ns)
+        if self._marker_every and k % self._marker_every == 0 and (tap is not None or self.pub_markers in live):
+            arr = msgs.marker_array(m.markers(t, self.x), t_ns)
+            if self.pub_markers in live:
+                self.pub_markers.publish(arr)
+                pub[self._t_markers] += 1
+            if tap is not None:            # encoded by the tap's thread; an empty array has no stamp
+                tap.put(self._t_markers, arr, now, t_ns if arr.markers else now)
+        if (self._clock_on or (tap is not None and self.pub_clock is not None)) and k % self._clock_every == 0:
+            if self._clock_on:
+                self.pub_clock.publish(msgs.clock_msg(t_ns))
+                pub[self._t_clock] += 1
+            if tap is not None:
+                tap.put(self._t_clock, msgs.clock_cdr(t_ns), now, t_ns)
         if self.n_steps is not None and k >= self.n_steps:
             self._finish()
 
@@ -484,6 +510,9 @@ class PlantNode(Node):
                 v[f'commands_from:{who}'] = n
         for topic, n in self.published.items():
             v[f'published:{topic}'] = n
+        if self._tap is not None:          # what this node wrote to its own bag (record.dir)
+            for topic, n in self._tap.counts().items():
+                v[f'written:{topic}'] = n
         return v
 
     def _diagnostics(self, level, message, extra=None):
@@ -571,7 +600,9 @@ class PlantNode(Node):
 
     def close(self):
         """run_node, after the loop: a plant stopped before its end (SIGINT/SIGTERM, Ctrl-C in
-        ros2 launch) still reports what it did, in a last status and log line."""
+        ros2 launch) still reports what it did, in a last status and log line. Its own bag
+        (record.dir) is closed in every case, with a log line of what it wrote per topic."""
+        self._close_tap()
         if self._closed or self.refusal is not None or self.error is not None or self.state == 'done':
             return
         self._closed = True
@@ -579,6 +610,15 @@ class PlantNode(Node):
         self._stop_stepping()
         self._diagnostics(DiagnosticStatus.OK, 'stopped')
         self.get_logger().info(f'stopped ({was}, by SIGINT/SIGTERM) at t = {self.t_ns * 1e-9:.6g} s: {self._summary()}')
+
+    def _close_tap(self):
+        """Drain and seal this node's bag (record.dir) once; log what it wrote per topic."""
+        if self._tap is None or self._tap_summary is not None:
+            return self._tap_summary
+        from ..bag.tap import format_summary
+        s = self._tap_summary = self._tap.close()
+        (self.get_logger().error if s['error'] else self.get_logger().info)(f'record.dir: {format_summary(s)}')
+        return s
 
     def _fail(self, text, code=3):
         self.error = text
