@@ -14,6 +14,12 @@ Each run takes a fresh ROS_DOMAIN_ID from a lock-file pool (or the one asked for
 ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST; a domain in which an admt_ros node already runs is
 refused (:class:`GraphConflict`). Without a recording the harness subscribes every topic;
 with ``record_dir`` it subscribes /diagnostics only and reads the signals back from the bag.
+``record_with='nodes'`` (default): the plant and the controller write their own per-step topics
+to bag parts (``record.dir``), the recorder only /diagnostics; at the end the harness merges
+the parts into ONE bag at ``record_dir`` (log-time order, metadata.yaml) and removes them
+(``admt_ros.bag.tap.merge``; a killed node's unsealed part is read with the reader's recovery
+and what was skipped is in ``record_merge['problems']``). ``'recorder'``: the recorder process
+subscribes every topic (the way before issue 23).
 At the end it waits until every message the plant and controller reported publishing (their
 'finished' statuses) has arrived, bounded, and reports what did not (``lost``).
 """
@@ -387,6 +393,8 @@ class HarnessResult:
     viewer_stats: dict = field(default_factory=dict)       # the foxglove_server's 'finished' status values
     foreign_commands_seen: int = 0                         # command-topic messages not from the bound controller
     stray_publishers: list = field(default_factory=list)   # other nodes publishing on the command topic
+    record_with: str | None = None                         # 'nodes' | 'recorder' with record_dir
+    record_merge: dict = field(default_factory=dict)       # record_with='nodes': merge(): messages, problems
 
 
 def _params_list(d: dict):
@@ -399,7 +407,7 @@ def run_scenario(scenario, mode: str = 'inprocess', duration=None, dt=None, reco
                  timeout: float | None = None, time_mode: str | None = None,
                  domain_id: int | None = None, collect: str | None = None, echo=None,
                  plant_params: dict | None = None, controller_params: dict | None = None,
-                 foxglove: dict | None = None) -> HarnessResult:
+                 foxglove: dict | None = None, record_with: str = 'nodes') -> HarnessResult:
     """Run a scenario as a ROS graph and return everything it published.
 
     ``domain_id``: None takes a free id from the pool (tests, CI); an int uses that id.
@@ -409,6 +417,8 @@ def run_scenario(scenario, mode: str = 'inprocess', duration=None, dt=None, reco
     ``plant_params`` / ``controller_params``: extra node parameters (benchmarks, tests).
     ``foxglove``: the parameters of a ``foxglove_server`` started beside the graph (subprocess
     mode; ``admt_ros.foxglove_cli``), stopped after the controller, its counts in ``viewer_stats``.
+    ``record_with``: 'nodes' (the plant and controller write their topics, merged at the end) or
+    'recorder' (the recorder process subscribes every topic); see the module doc.
     """
     s = scenario if isinstance(scenario, scn.Scenario) else scn.load(scenario)
     s = s.with_overrides(duration=duration, dt=dt, mode=time_mode)
@@ -419,6 +429,13 @@ def run_scenario(scenario, mode: str = 'inprocess', duration=None, dt=None, reco
     if record_dir is not None and Path(record_dir).exists() and any(Path(record_dir).iterdir()):
         from .core.params import ParameterError
         raise ParameterError('record', f'bag directory {record_dir} exists and is not empty; choose a new one')
+    graph_mod._check_record_with(record_with)
+    if record_dir is not None and record_with == 'nodes':
+        base = graph_mod.record_parts(record_dir)['plant'].parent
+        if base.exists():               # a run killed before its merge: its parts are not ours to mix in
+            from .core.params import ParameterError
+            raise ParameterError('record', f'{base} exists (the parts of an earlier run that did not finish); '
+                                 'remove it or choose another bag directory')
     extra = {'plant': plant_params or {}, 'controller': controller_params or {}, 'viewer': foxglove}
     if foxglove is not None and mode != 'subprocess':
         from .core.params import ParameterError
@@ -428,14 +445,17 @@ def run_scenario(scenario, mode: str = 'inprocess', duration=None, dt=None, reco
         timeout = 60.0 + n_steps * 0.01 + (s.duration / s.real_time_factor if s.mode == 'realtime' else 0.0)
     with ros_domain(domain_id) as domain:
         run = _InProcess if mode == 'inprocess' else _Subprocess
-        return run(s, domain, record_dir, timeout, collect, echo, extra).run()
+        return run(s, domain, record_dir, timeout, collect, echo, extra, record_with).run()
 
 
 class _Run:
     """What both modes share: the domain check, the end-of-run completeness wait, the result."""
 
-    def __init__(self, scenario, domain, record_dir, timeout, collect, echo, extra):
+    def __init__(self, scenario, domain, record_dir, timeout, collect, echo, extra, record_with='nodes'):
         self.scenario, self.domain, self.record_dir, self.timeout = scenario, domain, record_dir, timeout
+        self.record_with = record_with if record_dir is not None else None
+        self.record_merge = {}
+        self.nodes = []
         self.extra = extra
         self.spec = None
         self.collect, self.echo = collect, echo
@@ -449,7 +469,8 @@ class _Run:
 
     def _build(self):
         """The full graph (imports the plant model: its topics, names)."""
-        spec = graph_mod.build(self.scenario, record_dir=self.record_dir, observers=self.collect)
+        spec = graph_mod.build(self.scenario, record_dir=self.record_dir, observers=self.collect,
+                               record_with=self.record_with or 'nodes')
         for n in spec.nodes:
             n.parameters.update(self.extra.get(n.role) or {})
         self.spec = spec
@@ -465,6 +486,32 @@ class _Run:
         self.node = rclpy.create_node('admt_harness', context=self.ctx)
         self.ex = EventsExecutor(context=self.ctx)
         self.ex.add_node(self.node)
+
+    def _merge_parts(self) -> str:
+        """record_with='nodes': merge the nodes' bag parts into record_dir (once); returns a note
+        for an error line ('' when there is nothing to say)."""
+        if self.record_with != 'nodes' or self.record_merge:
+            return ''
+        from .bag.tap import merge
+        parts = graph_mod.record_parts(self.record_dir)
+        base = parts['plant'].parent
+        if not base.exists():
+            self.record_merge = {'messages': 0, 'problems': [f'{base}: no bag parts were written'], 'topics': {}}
+            return '; no bag parts were written'
+        try:
+            roles = {n.role for n in self.nodes or ()}
+            self.record_merge = merge([parts[r] for r in ('plant', 'controller', 'recorder') if r in roles],
+                                      self.record_dir)
+        except Exception as exc:        # noqa: BLE001 - one line; the parts stay for a look
+            self.record_merge = {'messages': 0, 'topics': {}, 'error': str(exc),
+                                 'problems': [f'merging {base} into {self.record_dir} failed: {exc}']}
+            return f'; merging the bag parts {base} into {self.record_dir} failed ({exc}); the parts are kept'
+        shutil.rmtree(base, ignore_errors=True)
+        m = self.record_merge
+        note = f'; the bag {self.record_dir} holds the {m["messages"]} messages merged from the nodes\' parts'
+        if m['problems']:
+            note += f' (skipped: {"; ".join(m["problems"])[:600]})'
+        return note
 
     def _close(self):
         import rclpy
@@ -584,7 +631,8 @@ class _Run:
                              first_step_wall=float(first) if first else None, plant_exit=plant_exit,
                              viewer_stats=_typed((obs.final('/foxglove_server') if obs is not None else None) or {}),
                              foreign_commands_seen=foreign_commands(spec, messages),
-                             stray_publishers=sorted(self.stray_publishers))
+                             stray_publishers=sorted(self.stray_publishers), record_with=self.record_with,
+                             record_merge=dict(self.record_merge))
 
     def _wait_collected(self):
         """Without a recorder: wait (bounded) until the observer holds what was reported."""
@@ -648,6 +696,7 @@ class _InProcess(_Run):
                     raise TimeoutError(f'scenario {spec.scenario.name} did not finish within {self.timeout:.0f} s '
                                        f'(plant at t={plant.t_ns * 1e-9:.4f} s)')
             self.spin_until(lambda: self.observer.final(spec.plant.fqn) is not None, END_WAIT_S)
+            plant.close()                               # its own bag (record.dir), as run_node does
             if ctrl is not None:
                 ctrl.drain(lambda: self.spin(0.02), until_t_ns=plant.last_state_t_ns, timeout=END_WAIT_S)
                 ctrl.close()
@@ -663,8 +712,12 @@ class _InProcess(_Run):
         finally:
             for n in nodes:
                 with contextlib.suppress(Exception):
+                    n.close()                   # idempotent: seals its bag part after an error too
+            for n in nodes:
+                with contextlib.suppress(Exception):
                     n.destroy_node()
             self._close()
+            self._merge_parts()
         return self._result(plant_error=err, plant_exit=code)
 
 
@@ -698,7 +751,8 @@ def node_args(ns: graph_mod.NodeSpec, params_file: Path) -> list:
 class _Subprocess(_Run):
     def run(self) -> HarnessResult:
         # the nodes first (they need no plant model here), then this process's own work
-        self.nodes = graph_mod.node_specs(self.scenario, record_dir=self.record_dir, observers=self.collect)
+        self.nodes = graph_mod.node_specs(self.scenario, record_dir=self.record_dir, observers=self.collect,
+                                          record_with=self.record_with or 'nodes')
         for n in self.nodes:
             n.parameters.update(self.extra.get(n.role) or {})
         if self.extra.get('viewer') is not None:       # first: its address is printed before the run
@@ -742,6 +796,7 @@ class _Subprocess(_Run):
         err = None
         timer = None
         done = False
+        died = None
         try:
             self._open()
             self._precheck()
@@ -766,7 +821,9 @@ class _Subprocess(_Run):
                     last = _last_line(tail)
                     if rc < 0 and not ('[ERROR]' in last or 'rror' in last):
                         last = ''             # killed: its last INFO line is not the reason
-                    raise NodeDied(role, name, rc, last, time.monotonic() - self.t0, self.record_dir)
+                    # with record_with='nodes' the recorder's part is merged with recovery below
+                    raise NodeDied(role, name, rc, last, time.monotonic() - self.t0,
+                                   self.record_dir if self.record_with == 'recorder' else None)
                 if time.monotonic() > deadline:
                     raise TimeoutError(f'scenario {spec.scenario.name} did not finish within {self.timeout:.0f} s: '
                                        f'{_tail(logs[plant])}')
@@ -801,6 +858,9 @@ class _Subprocess(_Run):
             elif prc != 0:
                 err = _tail(logs[plant])
             done = True
+        except NodeDied as exc:
+            died = exc
+            raise
         finally:
             if timer is not None:
                 timer.cancel()
@@ -816,6 +876,9 @@ class _Subprocess(_Run):
             echo_logs()
             if self.node is not None:
                 self._close()
+            note = self._merge_parts()          # every node has ended: their parts are final
+            if died is not None and note:
+                died.args = (died.args[0] + note,)
             if not done:                  # an error or a timeout: its /tmp directory goes too
                 for f in logs.values():
                     f.close()

@@ -27,6 +27,10 @@ def add_arguments(p):
     p.add_argument('--time-mode', choices=('lockstep', 'realtime'), help='override the time mode')
     p.add_argument('--record', metavar='DIR', help='record every topic of the graph to a rosbag2/MCAP bag in DIR '
                                                   '(the signals are then read back from the bag)')
+    p.add_argument('--record-with', choices=('nodes', 'recorder'), default='nodes',
+                   help='with --record: nodes (default) the plant and controller write their own topics and the '
+                        'parts are merged into DIR at the end, the recorder takes /diagnostics only; recorder: '
+                        'the bag_recorder process subscribes every topic (the way before issue 23)')
     p.add_argument('--compare-batch', action='store_true', help='also run the batch path and report the largest difference')
     p.add_argument('--json', metavar='PATH', help='write a summary as JSON')
     p.add_argument('--domain-id', type=int_range(0, 232, 'a ROS domain id'), default=None,
@@ -58,6 +62,9 @@ def summarize(s, args, res) -> dict:
                'plant_error': res.plant_error, 'returncodes': res.returncodes,
                'topics': dict(res.received), 'topics_source': 'bag' if res.record_dir else 'collected',
                'lost': {t: {'reported': a, 'received': b} for t, (a, b) in res.lost.items()}}
+    if res.record_dir:
+        summary['record_with'] = res.record_with
+        summary['record_merge_problems'] = list((res.record_merge or {}).get('problems', []))
     if res.viewer_stats:
         v = res.viewer_stats
         summary['foxglove'] = {k: v.get(k) for k in ('address', 'clients_total', 'forwarded', 'dropped', 'decimated',
@@ -174,7 +181,7 @@ def run(args) -> int:
     try:
         res = run_scenario(s, mode=args.mode, duration=args.duration, dt=args.dt, record_dir=args.record,
                            time_mode=args.time_mode, domain_id=dom, foxglove=fox,
-                           echo=_echo)
+                           echo=_echo, record_with=args.record_with)
     except GraphConflict as exc:
         print(f'admt-ros run: error: {exc}', file=sys.stderr)
         return 2
@@ -209,6 +216,8 @@ def run(args) -> int:
         print(f'admt-ros run: warning: {stray} commands on {res.spec.ns}/effort_command did not come from the '
               f'bound controller {res.spec.controller.fqn if res.spec.controller else "(none)"} (a stray '
               'publisher on the graph); they are not in the signals', file=sys.stderr)
+    for line in (getattr(res, 'record_merge', None) or {}).get('problems', []):
+        print(f'admt-ros run: warning: merging the bag {args.record}: {line}', file=sys.stderr)
     for t, (a, b) in res.lost.items():
         print(f'admt-ros run: warning: {t}: {b} of the {a} messages its publishers reported '
               f'{"are in the bag" if args.record else "arrived"} ({a - b} lost)', file=sys.stderr)

@@ -55,7 +55,8 @@ def graph_nodes(scenario: str, record: str = '', time_mode: str = '', duration: 
     if time_mode and time_mode not in TIME_MODES:
         raise ParameterError('time_mode', f"must be one of {', '.join(TIME_MODES)} or empty (got {time_mode!r})")
     s = scn.load(scenario).with_overrides(duration=_duration(duration), mode=time_mode or None)
-    return graph.build(s, record_dir=record or None, observers=None).nodes
+    # ros2 launch has no harness to merge the nodes' bag parts: the recorder records every topic
+    return graph.build(s, record_dir=record or None, observers=None, record_with='recorder').nodes
 
 
 def nodes_for(scenario: str, record: str = '', time_mode: str = '', duration: str = '', params_dir=None):

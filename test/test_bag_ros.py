@@ -346,13 +346,23 @@ def test_replay_into_live_analysis_node_matches_offline(recorded, ros_domain, tm
     assert any(s.name.startswith('analysis: tracking') for a in diag for s in a.status)
 
 
-def test_subprocess_recorder_sigint_summary(tmp_path):
+@pytest.mark.parametrize('record_with', ['recorder', 'nodes'])
+def test_subprocess_recorder_sigint_summary(tmp_path, record_with):
     """The harness stops the recorder only once it holds what the plant and controller reported
-    publishing (their 'finished' statuses): the bag is complete, not a race against a sleep."""
-    res = run_scenario(SCEN, mode='subprocess', duration=0.2, record_dir=tmp_path / 'sp')
+    publishing (their 'finished' statuses): the bag is complete, not a race against a sleep.
+    record_with='nodes': the plant and controller write their topics themselves and say so."""
+    res = run_scenario(SCEN, mode='subprocess', duration=0.2, record_dir=tmp_path / 'sp', record_with=record_with)
     log = res.logs['bag_recorder']
     assert res.returncodes['bag_recorder'] == 0, log
-    assert 'bag_recorder: wrote' in log and '/continuum/joint_states: ' in log
+    if record_with == 'recorder':
+        assert 'bag_recorder: wrote' in log and '/continuum/joint_states: ' in log
+    else:
+        assert 'bag_recorder: wrote' in log and '/diagnostics: ' in log and 'joint_states' not in log
+        plog = res.logs['continuum_plant']
+        assert 'record.dir: wrote' in plog and '/continuum/joint_states: 201' in plog, plog
+        clog = res.logs['smbsc_controller']
+        assert 'record.dir: wrote' in clog and '/continuum/effort_command: 201' in clog, clog
+        assert not res.record_merge['problems']
     assert 'DROPPED' not in log and 'INCOMPLETE' not in log
     r = BagReader(tmp_path / 'sp')
     assert r.metadata is not None and not r.problems

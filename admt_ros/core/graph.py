@@ -13,6 +13,11 @@ subscribes every topic of the graph (it collects the signals), ``'diagnostics'``
 /diagnostics (it reads the signals back from the bag), ``None`` nothing. The start-up
 handshake counts (``wait_for_subscribers`` ...) follow from it, so nothing a recorder or the
 harness should see is published before it listens (docs/conventions.md, start-up).
+
+``record_with`` (with ``record_dir``): ``'nodes'`` (default) the plant and the controller write
+their own per-step topics to bag parts (their ``record.dir``; admt_ros.bag.tap) and the recorder
+records only /diagnostics, the parts sit in :func:`record_parts` and the harness merges them
+into ``record_dir``; ``'recorder'`` the recorder subscribes every topic (the way before issue 23).
 """
 from __future__ import annotations
 
@@ -98,7 +103,28 @@ class Graph:
         return None if c is None else c.parameters
 
 
-def node_specs(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all') -> list:
+RECORD_WITH = ('nodes', 'recorder')
+#: what the recorder records when the nodes write their own topics (record_with='nodes')
+RECORDER_ONLY = ('/diagnostics',)
+
+
+def record_parts(record_dir) -> dict:
+    """role -> the bag part a node writes with record_with='nodes' (siblings of ``record_dir``,
+    which must stay empty for the merged bag)."""
+    from pathlib import Path
+    d = Path(record_dir)
+    base = d.parent / f'.{d.name}.parts'
+    return {'plant': base / 'plant', 'controller': base / 'controller', 'recorder': base / 'recorder'}
+
+
+def _check_record_with(record_with):
+    if record_with not in RECORD_WITH:
+        from .params import ParameterError
+        raise ParameterError('--record-with', f"must be one of {', '.join(RECORD_WITH)} (got {record_with!r})")
+
+
+def node_specs(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all',
+               record_with: str = 'nodes') -> list:
     """The graph's nodes without building the plant model (cheap: no model import), so the
     harness can start them first. The recorder records every topic it discovers (the graph's:
     a domain with other admt_ros nodes is refused)."""
@@ -108,7 +134,11 @@ def node_specs(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all
     model_params = {k: v for k, v in resolved.items() if k not in scn.PLANT_NODE_KEYS}
     node_params = {k: v for k, v in resolved.items() if k in scn.PLANT_NODE_KEYS}
     has_ctrl = s.controller is not None          # build() checks that the plant has inputs
+    _check_record_with(record_with)
+    tap = record_dir is not None and record_with == 'nodes'
+    parts = record_parts(record_dir) if tap else {}
     rec = int(record_dir is not None)
+    rec_data = int(record_dir is not None and not tap)  # a recorder subscribing the per-step topics
     every = int(observers == 'all')
     diag = int(observers is not None)
     node_params.update(time_mode=s.mode, duration=float(s.duration), exit_on_end=True,
@@ -118,15 +148,19 @@ def node_specs(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all
     node_params.setdefault('wait_for_command', has_ctrl)
     if not has_ctrl:
         node_params['wait_for_command'] = False
-    node_params['wait_for_subscribers'] = int(has_ctrl) + every + rec
-    node_params['wait_for_recorders'] = every + rec
+    node_params['wait_for_subscribers'] = int(has_ctrl) + every + rec_data
+    node_params['wait_for_recorders'] = every + rec_data
     node_params['wait_for_diagnostics'] = diag + rec
+    if tap:
+        node_params['record.dir'] = str(parts['plant'])
     ns = s.namespace or f'/{s.plant.kind}'
     nodes = []
     if has_ctrl:
         law = s.controller.resolved_params(s.controller_node)
-        cp = {'plant': s.plant.kind, 'wait_for_subscribers': every + rec, 'wait_for_diagnostics': diag + rec,
+        cp = {'plant': s.plant.kind, 'wait_for_subscribers': every + rec_data, 'wait_for_diagnostics': diag + rec,
               'reference_horizon': float(s.duration)}
+        if tap:
+            cp['record.dir'] = str(parts['controller'])
         cp.update({k: v for k, v in law.items() if not k.startswith('model.')})
         # the controller's own model: the plant's parameters, then its model.* overrides
         model = dict(model_params)
@@ -139,15 +173,18 @@ def node_specs(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all
         ck = s.controller.kind
         nodes.append(NodeSpec('controller', f'{ck}_controller', f'{ck}_controller', ns, cp))
     if record_dir is not None:
-        nodes.insert(0, NodeSpec('recorder', 'bag_recorder', 'bag_recorder', '', {'output': str(record_dir)}))
+        rp = {'output': str(record_dir)}
+        if tap:
+            rp = {'output': str(parts['recorder']), 'topics': list(RECORDER_ONLY)}
+        nodes.insert(0, NodeSpec('recorder', 'bag_recorder', 'bag_recorder', '', rp))
     pk = s.plant.kind
     nodes.append(NodeSpec('plant', f'{pk}_plant', f'{pk}_plant', ns, {**model_params, **node_params}))
     return nodes
 
 
-def build(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all') -> Graph:
+def build(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all', record_with: str = 'nodes') -> Graph:
     """The graph of scenario ``s``; a recorder when ``record_dir`` is given (see module doc)."""
-    nodes = node_specs(s, record_dir=record_dir, observers=observers)
+    nodes = node_specs(s, record_dir=record_dir, observers=observers, record_with=record_with)
     plant_cls = registry.plant_class(s.plant.kind)
     pspec = next(n for n in nodes if n.role == 'plant')
     model_params = {k: v for k, v in pspec.parameters.items() if k not in scn.PLANT_NODE_KEYS}
@@ -175,7 +212,7 @@ def build(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all') ->
         for k, kind in task_refs.items():
             topics[f'{ns}/{k}'] = (OUTPUT_TYPE_NAMES[kind], 'controller')
     for n in nodes:
-        if n.role == 'recorder':
+        if n.role == 'recorder' and 'topics' not in n.parameters:
             n.parameters['topics'] = list(topics)
     return Graph(s, ns, nodes, topics, outputs, task_refs, tuple(plant.joint_names), tuple(plant.input_names),
                  tuple(plant.command_names()), model_params)

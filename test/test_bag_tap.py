@@ -1,0 +1,156 @@
+"""Recording where the messages are made (issue 23 item 3): the plant and the controller write
+their own per-step topics (``record.dir``, admt_ros.bag.tap), the recorder takes /diagnostics,
+the harness merges the parts into one bag. That bag must be the recorder's, message for message."""
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+rclpy = pytest.importorskip('rclpy')
+
+from admt_ros.bag.reader import BagReader  # noqa: E402
+from admt_ros.harness import node_command, run_scenario  # noqa: E402
+
+DUR = 0.1          # 101 lockstep steps
+#: two plant kinds, each with a controller (lockstep: deterministic)
+SCENARIOS = ('continuum_circle_smbsc', 'prr3_rehab_fl')
+
+
+def _bag(d):
+    r = BagReader(d)
+    seq = {}
+    for m in r.messages():
+        seq.setdefault(m.topic, []).append((m.publish_time, m.data))
+    md = yaml.safe_load((d / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    meta = {t['topic_metadata']['name']: (t['topic_metadata']['type'], t['message_count'])
+            for t in md['topics_with_message_count']}
+    return r, seq, meta, md
+
+
+@pytest.fixture(scope='module', params=SCENARIOS)
+def both(request, tmp_path_factory):
+    base = tmp_path_factory.mktemp('tap')
+    out = {}
+    for w in ('nodes', 'recorder'):
+        res = run_scenario(request.param, mode='inprocess', duration=DUR, record_dir=base / w, record_with=w)
+        out[w] = (base / w, res)
+    return request.param, out
+
+
+def test_tapped_bag_equals_the_recorders_message_for_message(both):
+    """Per topic the same sequence of (publish_time, CDR bytes); the same topics, types and
+    counts in metadata.yaml; nothing lost; the parts are gone."""
+    name, out = both
+    (dn, rn), (dr, rr) = out['nodes'], out['recorder']
+    assert rn.record_with == 'nodes' and rr.record_with == 'recorder'
+    assert not rn.lost and not rr.lost and not rn.record_merge['problems']
+    r_n, seq_n, meta_n, md_n = _bag(dn)
+    r_r, seq_r, meta_r, _ = _bag(dr)
+    assert not r_n.problems and not r_r.problems
+    assert set(meta_n) == set(meta_r) == set(rn.spec.topics)
+    for topic in rn.spec.topics:
+        if topic == '/diagnostics':             # wall-time figures: present in both, not equal
+            assert meta_n[topic][1] > 0 and meta_r[topic][1] > 0
+            continue
+        assert meta_n[topic] == meta_r[topic], topic
+        assert seq_n[topic] == seq_r[topic], topic
+    steps = int(round(DUR / 0.001)) + 1
+    js = next(t for t in meta_n if t.endswith('/joint_states'))
+    assert meta_n[js][1] == steps
+    # one bag: ordered by log time, the layout our reader and ros2 bag info take
+    logs = [m.log_time for m in r_n.messages()]
+    assert logs == sorted(logs) and md_n['message_count'] == len(logs) == r_n.message_count
+    assert md_n['relative_file_paths'] == ['nodes_0.mcap']
+    assert not (dn.parent / '.nodes.parts').exists()
+    # the plant and controller said what they wrote, and the completeness check read it
+    assert rn.expected[js] == steps
+    out_topics = [t for t, (_, role) in rn.spec.topics.items() if role == 'plant' and t not in (js, '/diagnostics')]
+    assert all(rn.expected[t] == meta_n[t][1] for t in out_topics)
+
+
+def test_tapped_bag_analyses_to_the_same_figures(both):
+    from admt_ros.analysis.cli import analyze
+    _, out = both
+    a, _ = analyze(out['nodes'][0])
+    b, _ = analyze(out['recorder'][0])
+    assert a['tracking'] and a['tracking'] == b['tracking']
+    assert a['effort'] == b['effort']
+    assert a.get('sperling') == b.get('sperling')
+
+
+def test_tapped_bag_passes_bag_info(both):
+    from admt_ros.cli import main
+    _, out = both
+    assert main(['bag', 'info', str(out['nodes'][0])]) == 0
+
+
+def test_tapped_bytes_equal_a_raw_subscriptions(tmp_path):
+    """With the harness subscribing every topic raw, each message the nodes wrote (markers,
+    built as message objects and encoded by the tap, included) is byte for byte the one the
+    raw subscription received."""
+    res = run_scenario('continuum_circle_smbsc', mode='inprocess', duration=0.06, record_dir=tmp_path / 'b',
+                       collect='all')
+    r = BagReader(tmp_path / 'b')
+    seen = {}
+    for m in r.messages():
+        seen.setdefault(m.topic, []).append(bytes(m.data))
+    for topic, blobs in res.raw.items():
+        if topic == '/diagnostics':
+            continue
+        assert seen.get(topic) == [bytes(b) for b in blobs], topic
+    assert len(seen['/continuum/markers']) == 2
+
+
+def test_record_dir_that_cannot_be_used_is_one_line_naming_it(tmp_path):
+    f = tmp_path / 'file'
+    f.write_text('x')
+    p = subprocess.run(node_command('fourbar_plant') + ['--ros-args', '-p', f'record.dir:={f}'],
+                       capture_output=True, text=True, timeout=120)
+    err = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert p.returncode == 2 and len(err) == 1 and "parameter 'record.dir'" in err[0], p.stderr
+
+
+def test_tap_write_failure_is_reported_and_the_part_sealed(tmp_path, monkeypatch):
+    """Disk full under a node's tap: the recorder's behaviour (docs/conventions.md, Bag faults):
+    one line at the first failure, writing stops, the part is sealed with what is on disk, and
+    the counts not recorded are in the summary."""
+    from admt_ros.bag import writer as W
+    from admt_ros.bag.tap import BagTap, format_summary
+    from admt_ros.ros.msgs import JointStateCodec
+    orig = W._File.write
+
+    def write(self, data):
+        if self.pos + len(data) > 40_000:
+            raise OSError(28, 'No space left on device')
+        return orig(self, data)
+    monkeypatch.setattr(W._File, 'write', write)
+    errors = []
+    tap = BagTap(tmp_path / 'p', [('/a/joint_states', 'sensor_msgs/msg/JointState', None, None)],
+                 chunk_size=4096, on_error=errors.append)
+    codec = JointStateCodec(['a', 'b'], '', (2, 2, 0))
+    for k in range(5000):
+        tap.put('/a/joint_states', codec.encode(k, [k, 1.0], [0.0, 0.0]), 1000 + k, k)
+    s = tap.close()
+    assert len(errors) == 1 and 'No space left on device' in errors[0] and '\n' not in errors[0]
+    r = BagReader(tmp_path / 'p')
+    on_disk = r.topics['/a/joint_states'].message_count
+    assert not r.problems and 0 < on_disk < 5000
+    assert s['written'] == {'/a/joint_states': 5000} and s['not_recorded'] == {'/a/joint_states': 5000 - on_disk}
+    assert 'NOT RECORDED (write failed): /a/joint_states' in format_summary(s)
+
+
+def test_subprocess_run_record_merges_the_parts(tmp_path):
+    """`admt-ros run --record` (subprocess mode, the default): the nodes' logs say what they
+    wrote, one bag with metadata.yaml, no parts left, `admt-ros bag info` exit 0."""
+    bag = tmp_path / 'bag'
+    p = subprocess.run([sys.executable, '-m', 'admt_ros.cli', 'run', 'continuum_circle_smbsc', '--duration', '0.05',
+                        '--record', str(bag), '--json', str(tmp_path / 'r.json')],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    assert sorted(x.name for x in bag.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
+    assert [x.name for x in tmp_path.iterdir() if x.name.startswith('.')] == []
+    assert '/continuum/joint_states: 51' in p.stdout and 'reported published' not in p.stdout
+    q = subprocess.run([sys.executable, '-m', 'admt_ros.cli', 'bag', 'info', str(bag)], capture_output=True,
+                       text=True, timeout=120)
+    assert q.returncode == 0, q.stdout + q.stderr
