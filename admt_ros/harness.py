@@ -509,8 +509,8 @@ class _Run:
         shutil.rmtree(base, ignore_errors=True)
         m = self.record_merge
         note = f'; the bag {self.record_dir} holds the {m["messages"]} messages merged from the nodes\' parts'
-        if m['problems']:
-            note += f' (skipped: {"; ".join(m["problems"])[:600]})'
+        if m['problems']:      # a killed node's part: unsealed, its last open chunk is gone
+            note += f', read with recovery: {"; ".join(m["problems"])[:600]}'
         return note
 
     def _close(self):

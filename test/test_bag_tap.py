@@ -1,8 +1,12 @@
 """Recording where the messages are made (issue 23 item 3): the plant and the controller write
 their own per-step topics (``record.dir``, admt_ros.bag.tap), the recorder takes /diagnostics,
 the harness merges the parts into one bag. That bag must be the recorder's, message for message."""
+import os
+import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -140,17 +144,53 @@ def test_tap_write_failure_is_reported_and_the_part_sealed(tmp_path, monkeypatch
     assert 'NOT RECORDED (write failed): /a/joint_states' in format_summary(s)
 
 
-def test_subprocess_run_record_merges_the_parts(tmp_path):
-    """`admt-ros run --record` (subprocess mode, the default): the nodes' logs say what they
-    wrote, one bag with metadata.yaml, no parts left, `admt-ros bag info` exit 0."""
+def _children(pid):
+    """(pid, command line) of the processes whose parent is ``pid`` (from /proc)."""
+    out = []
+    for d in Path('/proc').iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            if int((d / 'stat').read_text().rsplit(')', 1)[1].split()[1]) == pid:
+                out.append((int(d.name), (d / 'cmdline').read_bytes().replace(b'\0', b' ').decode()))
+        except (OSError, ValueError, IndexError):
+            pass
+    return out
+
+
+def test_a_killed_nodes_part_is_merged_with_recovery(tmp_path):
+    """`admt-ros run --record` (subprocess mode, the default) with the controller SIGKILLed
+    once a whole chunk of its part is on disk: its unsealed part is merged with the reader's
+    recovery, the one error line says so and stays true (exit 4), the merged bag is sealed
+    (`bag info` exit 0) and the parts are gone."""
     bag = tmp_path / 'bag'
-    p = subprocess.run([sys.executable, '-m', 'admt_ros.cli', 'run', 'continuum_circle_smbsc', '--duration', '0.05',
-                        '--record', str(bag), '--json', str(tmp_path / 'r.json')],
-                       capture_output=True, text=True, timeout=300)
-    assert p.returncode == 0, p.stdout + p.stderr
+    part = tmp_path / '.bag.parts' / 'controller' / 'controller_0.mcap'
+    p = subprocess.Popen([sys.executable, '-m', 'admt_ros.cli', 'run', 'continuum_circle_smbsc', '--duration', '60',
+                          '--record', str(bag)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not (part.exists() and part.stat().st_size > 0):
+            time.sleep(0.02)
+        header = part.stat().st_size           # magic, header, schemas, channels: one write
+        while time.monotonic() < deadline and part.stat().st_size <= header:
+            time.sleep(0.02)                   # then the first whole chunk
+        ctrl = [pid for pid, cmd in _children(p.pid) if 'smbsc_controller' in cmd]
+        assert len(ctrl) == 1, _children(p.pid)
+        os.kill(ctrl[0], signal.SIGKILL)
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    lines = [ln for ln in err.splitlines() if ln.startswith('admt-ros run: error')]
+    assert p.returncode == 4 and len(lines) == 1, err
+    assert 'smbsc_controller was killed by signal 9' in lines[0] and "merged from the nodes' parts" in lines[0]
+    assert 'controller_0.mcap' in lines[0] and 'messages recovered' in lines[0] and 'bag reindex' not in lines[0]
     assert sorted(x.name for x in bag.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
-    assert [x.name for x in tmp_path.iterdir() if x.name.startswith('.')] == []
-    assert '/continuum/joint_states: 51' in p.stdout and 'reported published' not in p.stdout
-    q = subprocess.run([sys.executable, '-m', 'admt_ros.cli', 'bag', 'info', str(bag)], capture_output=True,
-                       text=True, timeout=120)
-    assert q.returncode == 0, q.stdout + q.stderr
+    assert not part.parent.parent.exists()
+    r = BagReader(bag)
+    assert not r.problems
+    n_cmd = r.topics['/continuum/effort_command'].message_count
+    assert 0 < n_cmd <= r.topics['/continuum/joint_states'].message_count
+    from admt_ros.cli import main
+    assert main(['bag', 'info', str(bag)]) == 0

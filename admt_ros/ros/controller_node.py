@@ -288,6 +288,8 @@ class ControllerNode(Node):
         if self._tap is not None:          # what this node wrote to its own bag (record.dir)
             for topic, n in self._tap.counts().items():
                 v[f'written:{topic}'] = n
+            if self._tap.error:            # a failed write (disk full): in every status from then on
+                v['record_error'] = self._tap.error
         return v
 
     def _diagnostics(self, level, message):
