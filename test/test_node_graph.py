@@ -171,6 +171,10 @@ def test_resets_beside_a_stray_are_not_taken_for_impersonation(ros_domain, mode)
             cli = g.add(rclpy.create_node('operator', context=g.ctx))
             reset = cli.create_client(Trigger, '/continuum/continuum_plant/reset')
             pause = cli.create_client(SetBool, '/continuum/continuum_plant/pause')
+            step = cli.create_client(Trigger, '/continuum/continuum_plant/step')
+            # the stray publishes from the first state it gets: one more once it reads joint_states
+            assert g.until(lambda: plant.state == 'paused' and plant.pub_js.get_subscription_count() >= 2)
+            assert g.call(step, Trigger.Request()).success
             assert g.until(lambda: bool(plant._others))          # the stray is listed: the watch is armed
             assert g.call(pause, SetBool.Request(data=False)).success
             assert g.until(lambda: plant.k > 100)

@@ -11,8 +11,8 @@ command, in lockstep stepping the plant once each (docs/conventions.md, "Command
 the state at t = 0 once.
 
 While bound, every other publisher of effort_command (by GID: the bound controller's is taken
-from the graph at binding) is named once (WARN, /diagnostics). A command under the bound
-controller's name that it never sends (a second answer to a state, or an older stamp:
+from the graph at binding) is named once (WARN, /diagnostics). A command under the name of a
+controller bound by the handshake that it never sends (a second answer to a state, or an older stamp:
 :class:`~admt_ros.ros.stepping.AnswerWatch`) while another publisher is matched is an
 impersonator's: the plant stops with one ERROR line and exit status ``IMPERSONATED_EXIT`` (7).
 
@@ -117,6 +117,7 @@ class PlantNode(Node):
         self._others_seen = {}              # GID -> wall time first listed (a name the graph lacks waits 1 s)
         self._others_logged = set()
         self.answers = AnswerWatch()        # commands under the bound name that it never sends
+        self._check_answers = False         # bound by the handshake: ours, which answer each state once
         self.last_state_t_ns = None         # stamp of the last joint_states published
         self.episode = 0
         self.counts = self.stepper.counts
@@ -285,6 +286,9 @@ class PlantNode(Node):
         self.bound = fqn
         # its publisher's GID, as the graph shows it now: every other GID on the topic is somebody else
         self._bound_gids = frozenset(gid_hex(i.endpoint_gid) for i in infos if _fqn(i) == fqn)
+        # our controllers answer each state once (what AnswerWatch relies on); one of another
+        # package, bound without the handshake, may send at its own pace: its stamps are not judged
+        self._check_answers = how == 'handshake'
         self.stepper.controller_bound = True
         for c in self._cands.values():
             if c['client'] is not None:
@@ -739,7 +743,7 @@ class PlantNode(Node):
             if self.bound is None:
                 self._count_sender(frame)
                 return self.stepper.on_command(t_ns, u)
-        if self.answers.check(t_ns) and self._unattributable(t_ns):
+        if self._check_answers and self.answers.check(t_ns) and self._unattributable(t_ns):
             return
         self.stepper.on_command(t_ns, u)
 
