@@ -71,13 +71,32 @@ def _version() -> str:
     return f'admt-ros {__version__} (python {sys.version.split()[0]})'
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _selected(argv) -> tuple:
+    """(command, reproduce target) named on the command line, else None: only their modules need
+    importing (the other sub-commands get a parser without their arguments). `admt-ros run` then
+    spawns its nodes without first importing analysis, synthesis, sweep and bag modules (0.1-0.3 s
+    of its start-up, more under load)."""
+    toks = [a for a in (sys.argv[1:] if argv is None else argv)]
+    pos = [a for a in toks if not a.startswith('-')]
+    if not pos or any(a in ('-h', '--help', '--version') for a in toks[:toks.index(pos[0])]):
+        return None, None
+    cmd = pos[0] if pos[0] in COMMANDS or pos[0] == 'reproduce' else None
+    target = pos[1] if cmd == 'reproduce' and len(pos) > 1 and pos[1] in REPRODUCE else None
+    return cmd, target
+
+
+def build_parser(argv=None, lazy: bool = False) -> argparse.ArgumentParser:
+    """The whole parser; ``lazy``: import only the modules of the command ``argv`` names."""
+    cmd, target = _selected(argv) if lazy else (None, None)
     ap = Parser(
         prog='admt-ros', description=__doc__.splitlines()[0],
         epilog='commands: ' + ', '.join(list(COMMANDS) + ['reproduce']) + '; `admt-ros COMMAND --help` for each.')
     ap.add_argument('--version', action='version', version=_version(), help='print the version and exit')
     sub = ap.add_subparsers(dest='command', required=True, metavar='COMMAND')
     for name, (mod, help_) in COMMANDS.items():
+        if cmd is not None and name != cmd:
+            sub.add_parser(name, help=help_, description=help_)
+            continue
         m = _module(mod)
         if m is None:
             continue
@@ -89,6 +108,9 @@ def build_parser() -> argparse.ArgumentParser:
                             f'{k}: {v}' for k, v in REPRODUCE.items()))
     rsub = rp.add_subparsers(dest='target', required=True, metavar='TARGET')
     for name, help_ in REPRODUCE.items():
+        if cmd is not None and (cmd != 'reproduce' or (target is not None and name != target)):
+            rsub.add_parser(name, help=help_, description=help_)
+            continue
         m = _module(f'admt_ros.reproduce.{name}')
         if m is None:
             continue
@@ -103,7 +125,7 @@ def main(argv=None) -> int:
         from .ros.entry import skip_coverage_import
         skip_coverage_import()       # numba's import of coverage, when coverage does not measure us
     from .core.params import ParameterError
-    ap = build_parser()
+    ap = build_parser(argv, lazy=True)
     args, extra = ap.parse_known_args(argv)
     if extra:
         getattr(args, '_parser', ap).unknown(extra)

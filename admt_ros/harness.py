@@ -571,12 +571,14 @@ class _Run:
                 if fqn != spec.controller.fqn and '_NODE_NAME_UNKNOWN_' not in fqn:
                     self.stray_publishers.add(fqn)
 
-    def _precheck(self):
-        """Before any node starts: the domain, as DDS discovery shows it, must hold no admt_ros
-        node (the /tmp domain locks only see runs that share this /tmp: a second graph run from
-        another container or TMPDIR used to start, and abort the first). Waits
-        PRECHECK_S for discovery; a graph found later still aborts with the same error."""
-        end = time.monotonic() + PRECHECK_S
+    def _precheck(self, since=None):
+        """Before any node joins the graph: the domain, as DDS discovery shows it, must hold no
+        admt_ros node (the /tmp domain locks only see runs that share this /tmp: a second graph
+        run from another container or TMPDIR used to start, and abort the first). Waits
+        PRECHECK_S for discovery from ``since`` (default: now; the subprocess run counts from the
+        harness node's creation, discovery runs meanwhile); a graph found later still aborts
+        with the same error."""
+        end = (time.monotonic() if since is None else since) + PRECHECK_S
         admt = graph_mod.admt_node_names() - {'admt_harness'}
         while True:
             found = sorted(f for f in self.node.get_fully_qualified_node_names() if f.rsplit('/', 1)[-1] in admt)
@@ -769,8 +771,16 @@ class _Subprocess(_Run):
             log = open(tmp / f'{ns.executable}.log', 'w+')
             logs[ns.executable] = log
             seen[ns.executable] = 0
-            procs[ns.executable] = subprocess.Popen(node_command(ns.executable) + node_args(ns, pf), env=env,
-                                                    stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            procs[ns.executable] = subprocess.Popen(node_command(ns.executable) + node_args(ns, pf),
+                                                    env=dict(env, **{graph_mod.START_GATE_ENV: '1'}), stdout=log,
+                                                    stderr=subprocess.STDOUT, stdin=subprocess.PIPE)
+
+        def release():
+            """Open the start gates (ros/node_util.start_gate): the nodes join the graph now."""
+            for p in procs.values():
+                with contextlib.suppress(OSError):      # a node that died meanwhile: poll() names it
+                    p.stdin.write(b'go\n')
+                    p.stdin.close()
 
         def echo_logs():
             if self.echo is None:
@@ -798,13 +808,18 @@ class _Subprocess(_Run):
         done = False
         died = None
         try:
-            self._open()
-            self._precheck()
+            # the nodes first, held at their start gates: they import and load their kernels (the
+            # CPU-bound part of a start) while this process builds the graph and checks the domain
+            # for a foreign graph; they join the graph once that check has passed
             for ns in self.nodes:
                 start(ns)
+            self._open()
+            opened = time.monotonic()
+            spec = self._build()
+            self._precheck(since=opened)
+            release()
             self.t0_node = time.monotonic()
             timer = self.node.create_timer(0.1, poll)
-            spec = self._build()
             deadline = time.monotonic() + self.timeout
             while procs[plant].poll() is None:
                 self.spin(0.1 if self.observer is not None else 0.01)
@@ -865,6 +880,9 @@ class _Subprocess(_Run):
             if timer is not None:
                 timer.cancel()
             for name, p in procs.items():
+                if p.stdin is not None and not p.stdin.closed:      # never released: EOF, it exits 0
+                    with contextlib.suppress(OSError):
+                        p.stdin.close()
                 if p.poll() is None:
                     p.send_signal(signal.SIGINT)
             for name, p in procs.items():

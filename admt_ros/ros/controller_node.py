@@ -28,7 +28,8 @@ from ..core.node_params import CONTROLLER_NODE_PARAMS
 from ..core.params import Param, ParameterError, validate
 from ..core.scenario import controller_model_params
 from . import msgs
-from .node_util import JitNotice, NameGuard, Throttle, declare, kind_main, params_result, refuse_undeclared
+from .node_util import (JitNotice, NameGuard, Throttle, declare, kind_main, params_result, prewarm_plant,
+                        refuse_undeclared)
 
 
 def plant_from_args(args, node_name: str, default: str = 'continuum') -> str:
@@ -464,4 +465,12 @@ def main(kind: str, argv=None) -> int:
     plant = plant_from_args(args, f'{kind}_controller')
     return kind_main(kind, 'controller', registry.controller_class,
                      lambda k: ControllerNode(k, namespace='/' + plant), argv,
-                     help_sections=lambda: help_sections(kind, plant))
+                     help_sections=lambda: help_sections(kind, plant), prewarm=lambda: prewarm_controller(kind, plant))
+
+
+def prewarm_controller(kind: str, plant_kind: str):
+    """Before the start gate opens (node_util.start_gate): the plant model's kernels (a
+    model-based law uses the same ones) and the law's module; a compiled law kernel (fuzzy)
+    loads on the node's own warm-up call."""
+    registry.controller_class(kind)
+    prewarm_plant(plant_kind)

@@ -16,6 +16,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 
 from ..core import scenario as scn
+from ..core.graph import START_GATE_ENV
 from ..core.params import Param, ParameterError, unknown_parameter
 
 _ARRAY_TYPES = {'float_array': Parameter.Type.DOUBLE_ARRAY, 'int_array': Parameter.Type.INTEGER_ARRAY,
@@ -418,7 +419,31 @@ def help_text(name: str, sections=()) -> str:
     return '\n'.join(lines)
 
 
-def run_node(make_node, name: str, argv=None, after=None, help_sections=None) -> int:
+def start_gate(prewarm=None) -> bool:
+    """With ``$ADMT_ROS_START_GATE`` set (the harness spawning this node): run ``prewarm``
+    (imports and kernel loads: the CPU-bound part of a start), then block until the harness
+    writes ``go`` on stdin. The harness spawns its nodes first and checks the domain for a
+    foreign graph meanwhile (``harness.PRECHECK_S`` of discovery), so that check no longer
+    delays the start by its length; a node that is never released (the domain was busy, the
+    harness died: stdin closes) has not touched the graph and exits 0 without a word. With
+    kernels not compiled yet there is no prewarm: the node's warm-up compiles and says so.
+    Returns False when the node must not start. Without the variable: True at once."""
+    if not os.environ.get(START_GATE_ENV):
+        return True
+    os.environ.pop(START_GATE_ENV)      # not for this node's own children
+    try:
+        if prewarm is not None:
+            try:
+                prewarm()
+            except Exception:           # noqa: BLE001 - only a warm-up: the node reports real faults
+                pass
+        line = sys.stdin.buffer.readline()
+    except KeyboardInterrupt:
+        return False
+    return line.strip() == b'go'
+
+
+def run_node(make_node, name: str, argv=None, after=None, help_sections=None, prewarm=None) -> int:
     """Console-script main: init, build (ParameterError -> one line, exit 2), spin to the end.
 
     ``after(node, rc) -> rc`` runs once the node is closed and before it is destroyed (final
@@ -443,6 +468,8 @@ def run_node(make_node, name: str, argv=None, after=None, help_sections=None) ->
         check_params_files(args)
     except ParameterError as exc:
         return fail(name, exc)
+    if not start_gate(prewarm):
+        return 0
     os.environ.update(scn.dds_profile_env())      # our Fast DDS profile unless the user chose one
     # our own SIGINT/SIGTERM handling: finish the loop, close the node, exit 0 (no traceback)
     try:
@@ -494,14 +521,14 @@ def run_node(make_node, name: str, argv=None, after=None, help_sections=None) ->
             rclpy.shutdown()
 
 
-def kind_main(kind: str, suffix: str, lookup, factory, argv=None, help_sections=None) -> int:
+def kind_main(kind: str, suffix: str, lookup, factory, argv=None, help_sections=None, prewarm=None) -> int:
     """main() of a generic node: unknown kind -> one line, exit 2; else run factory(kind)."""
     name = f'{kind}_{suffix}'
     try:
         lookup(kind)
     except ParameterError as exc:
         return fail(name, exc)
-    return run_node(lambda: factory(kind), name, argv, help_sections=help_sections)
+    return run_node(lambda: factory(kind), name, argv, help_sections=help_sections, prewarm=prewarm)
 
 
 def open_tap(node, directory: str, publishers, encoders=None):
@@ -542,3 +569,21 @@ def cdr_encoder(type_name: str):
     rclpy's serialize_message leaves uninitialised bytes at the end on these wheels)."""
     from ..bag.cdr import codec_for
     return codec_for(type_name).encode
+
+
+def prewarm_plant(kind: str):
+    """Before the start gate opens: a default ``kind`` model and one step, output, marker and
+    diagnostics call: the model's modules are imported and its compiled kernels loaded (the
+    numba registries load on the first kernel call, 0.3-1.5 s, whatever the parameters), so
+    the node's own warm-up with its parameters costs little once it is released."""
+    import numpy as np
+    from ..core import registry
+    cls = registry.plant_class(kind)
+    if cold_jit_modules():
+        return          # not compiled yet: the node's own warm-up compiles them and says so (JitNotice)
+    m = cls()
+    x0 = np.array(m.initial_state(), float)
+    m.step(0.0, x0.copy(), np.zeros(len(m.input_names)), m.default_dt)
+    m.outputs(0.0, x0)
+    m.markers(0.0, x0)
+    m.diagnostics(0.0, x0)

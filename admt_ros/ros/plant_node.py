@@ -48,7 +48,8 @@ from ..core.node_params import PLANT_NODE_PARAMS, PLANT_RUNTIME
 from ..core.params import ParameterError, coerce, validate
 from ..core.sim import dt_to_ns
 from . import msgs
-from .node_util import JitNotice, NameGuard, Throttle, declare, kind_main, params_result, refuse_undeclared
+from .node_util import (JitNotice, NameGuard, Throttle, declare, kind_main, params_result, prewarm_plant,
+                        refuse_undeclared)
 from .stepping import (COUNTS, IMPERSONATED_EXIT, REALTIME_GRACE_S, AnswerWatch, Stepper,  # noqa: F401
                        gid_hex)  # (REALTIME_GRACE_S: re-exported)
 #: wall time a publisher of effort_command without ~/ready is given to match before it is bound
@@ -939,7 +940,8 @@ class PlantNode(Node):
 def main(kind: str, argv=None) -> int:
     return kind_main(kind, 'plant', registry.plant_class, PlantNode, argv, help_sections=lambda: [
         ('node parameters', PLANT_NODE_PARAMS, ''),
-        (f'{kind} model parameters (read-only)', registry.plant_class(kind).PARAMS, '')])
+        (f'{kind} model parameters (read-only)', registry.plant_class(kind).PARAMS, '')],
+        prewarm=lambda: prewarm_plant(kind))
 
 
 def _fqn(info) -> str:

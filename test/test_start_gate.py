@@ -1,0 +1,83 @@
+"""The start gate (ros/node_util.start_gate, issue 23 item 4): a node the harness spawns imports
+its modules and loads its compiled kernels, then joins the graph only once the harness writes
+``go`` on its stdin (after the check for a foreign graph); a node never released exits 0
+without joining. Events only: no timing is asserted."""
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+rclpy = pytest.importorskip('rclpy')
+
+from admt_ros.core.graph import START_GATE_ENV  # noqa: E402
+from admt_ros.harness import node_command, ros_domain  # noqa: E402
+
+FQN = '/continuum/continuum_plant'
+
+
+def _watch(domain, proc, until_seen: bool, bound=120.0):
+    """Poll the graph of ``domain`` while ``proc`` lives: True once FQN is seen."""
+    from rclpy.context import Context
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    node = rclpy.create_node('gate_watch', context=ctx)
+    seen = False
+    try:
+        end = time.monotonic() + bound
+        while time.monotonic() < end and proc.poll() is None:
+            if FQN in node.get_fully_qualified_node_names():
+                seen = True
+                if until_seen:
+                    break
+            time.sleep(0.02)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    return seen
+
+
+def _spawn(domain):
+    # wait_for_command (the default): an ungated plant would sit on the graph waiting for a
+    # controller, so a broken gate shows as the node being seen
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), **{START_GATE_ENV: '1'})
+    return subprocess.Popen(node_command('continuum_plant') + ['--ros-args', '-p', 'duration:=0.05'], env=env,
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+
+
+def test_a_node_never_released_exits_0_without_joining_the_graph():
+    with ros_domain() as d:
+        p = _spawn(d)
+        try:
+            p.stdin.close()                 # the harness gave up (a busy domain) or died: EOF
+            seen = _watch(d, p, until_seen=True)
+            p.wait(timeout=120)
+            out = p.stdout.read()
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    assert not seen, 'the plant joined the graph before it was released'
+    assert p.returncode == 0, out.decode(errors='replace')[-800:]
+    assert out.decode(errors='replace').strip() == ''
+
+
+def test_a_released_node_joins_the_graph_and_runs():
+    with ros_domain() as d:
+        p = _spawn(d)
+        try:
+            p.stdin.write(b'go\n')
+            p.stdin.close()
+            seen = _watch(d, p, until_seen=True)
+            p.send_signal(signal.SIGINT)
+            p.wait(timeout=120)
+            out = p.stdout.read()
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.wait()
+    text = out.decode(errors='replace')
+    assert seen, text[-800:]
+    assert p.returncode == 0, text[-800:]
+    assert 'stopped (waiting, by SIGINT' in text, text[-800:]
