@@ -14,7 +14,7 @@ import yaml
 rclpy = pytest.importorskip('rclpy')
 
 from admt_ros.bag.reader import BagReader  # noqa: E402
-from admt_ros.harness import node_command, run_scenario  # noqa: E402
+from admt_ros.harness import run_scenario  # noqa: E402
 
 DUR = 0.1          # 101 lockstep steps
 #: two plant kinds, each with a controller (lockstep: deterministic)
@@ -106,13 +106,27 @@ def test_tapped_bytes_equal_a_raw_subscriptions(tmp_path):
     assert len(seen['/continuum/markers']) == 2
 
 
-def test_record_dir_that_cannot_be_used_is_one_line_naming_it(tmp_path):
-    f = tmp_path / 'file'
-    f.write_text('x')
-    p = subprocess.run(node_command('fourbar_plant') + ['--ros-args', '-p', f'record.dir:={f}'],
-                       capture_output=True, text=True, timeout=120)
-    err = [ln for ln in p.stderr.splitlines() if ln.strip()]
-    assert p.returncode == 2 and len(err) == 1 and "parameter 'record.dir'" in err[0], p.stderr
+@pytest.mark.parametrize('what', ['a file', 'a full directory'])
+def test_record_dir_that_cannot_be_used_is_one_line_naming_it(ros_domain, tmp_path, what):
+    """(run_node prints a ParameterError as its one line and exits 2, as for every parameter)"""
+    from rclpy.parameter import Parameter
+
+    from admt_ros.core.params import ParameterError
+    from admt_ros.ros.plant_node import PlantNode
+    f = tmp_path / 'x'
+    if what == 'a file':
+        f.write_text('x')
+    else:
+        f.mkdir()
+        (f / 'other').write_text('x')
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        with pytest.raises(ParameterError) as exc:
+            PlantNode('fourbar', context=ctx, parameter_overrides=[Parameter('record.dir', value=str(f))])
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert str(exc.value).startswith("parameter 'record.dir': ") and '\n' not in str(exc.value), str(exc.value)
 
 
 def test_tap_write_failure_is_reported_and_the_part_sealed(tmp_path, monkeypatch):
