@@ -208,3 +208,75 @@ def test_a_killed_nodes_part_is_merged_with_recovery(tmp_path):
     assert 0 < n_cmd <= r.topics['/continuum/joint_states'].message_count
     from admt_ros.cli import main
     assert main(['bag', 'info', str(bag)]) == 0
+
+
+def test_a_full_disk_under_the_plants_tap_is_never_silent(tmp_path, monkeypatch, capfd):
+    """The plant's part stops at the first failed write (ENOSPC past 60 kB; here the last chunk,
+    written at close: the write failure the writer's close() used to swallow) and is sealed;
+    the plant's end line is an ERROR with the NOT RECORDED counts, and the merged bag's
+    completeness check names what is missing (admt-ros run exits 5 on it)."""
+    from admt_ros.bag import writer as W
+    orig = W._File.write
+
+    def write(self, data):
+        if '/plant/' in str(self.path) and self.pos + len(data) > 60_000:
+            raise OSError(28, 'No space left on device')
+        return orig(self, data)
+    monkeypatch.setattr(W._File, 'write', write)
+    res = run_scenario('continuum_circle_smbsc', mode='inprocess', duration=0.3, record_dir=tmp_path / 'b')
+    js = '/continuum/joint_states'
+    assert res.plant_error is None and res.plant_stats['steps'] == 300      # the plant ran on
+    err = [ln for ln in capfd.readouterr().err.splitlines() if '[ERROR]' in ln and 'continuum_plant' in ln]
+    assert any('No space left on device' in ln for ln in err), err
+    assert any('record.dir: wrote' in ln and f'NOT RECORDED (write failed): ' in ln and js in ln for ln in err), err
+    reported, received = res.lost[js]
+    assert reported == 301 and received < 301
+    assert '/continuum/effort_command' not in res.lost          # the controller's part is whole
+    r = BagReader(tmp_path / 'b')
+    assert not r.problems and (r.topics[js].message_count if js in r.topics else 0) == received
+
+
+def test_the_recorder_reports_a_write_that_fails_at_close(ros_domain, tmp_path, monkeypatch):
+    """Found with the tap: BagWriter.close() swallows a failure of the last chunk's write, so a
+    recorder whose disk filled at its final flush reported nothing. Now: write_error, the
+    NOT RECORDED counts, an ERROR line."""
+    from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
+
+    from admt_ros.bag import writer as W
+    from admt_ros.ros import recorder as R
+    from admt_ros.ros.msgs import QOS
+    orig = W._File.write
+    full = {'on': False}
+
+    def write(self, data):
+        if full['on']:
+            raise OSError(28, 'No space left on device')
+        return orig(self, data)
+    monkeypatch.setattr(W._File, 'write', write)
+    monkeypatch.setattr(R, 'IDLE_FLUSH_S', 1e9)        # no chunk before close
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        rec = R.BagRecorder(output=tmp_path / 'rec', topics=['/t/js'], context=ctx,
+                            parameter_overrides=[Parameter('flush_period', value=1e6)])
+        node = rclpy.create_node('pub', context=ctx)
+        pub = node.create_publisher(JointState, '/t/js', QOS)
+        ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
+        ex.add_node(rec)
+        ex.add_node(node)
+        end = time.monotonic() + 30
+        while pub.get_subscription_count() < 1 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        for k in range(5):
+            pub.publish(JointState(name=['a'], position=[float(k)]))
+        while rec.counts['/t/js'] < 5 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        full['on'] = True
+        s = rec.close()
+        ex.shutdown()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert s['write_error'] and 'No space left on device' in s['write_error']
+    assert s['not_recorded'] == {'/t/js': 5}
+    assert 'NOT RECORDED (write failed): 5' in R.format_summary(s)

@@ -112,6 +112,8 @@ class BagTap:
                 self.writer.close()
             except (BagError, OSError) as exc:
                 self._failed(str(exc))
+            if self.writer.failed:             # the last chunk's write failed inside close()
+                self._failed(self.writer.failed)
         return self.summary()
 
     def summary(self) -> dict:

@@ -384,6 +384,10 @@ class BagRecorder(Node):
         except (BagError, OSError) as exc:
             if self.write_error is None:
                 self.write_error = str(exc)
+        if self.writer.failed and self.write_error is None:
+            # the last chunk's write failed inside writer.close() (it does not raise): was silent
+            self.write_error = self.writer.failed
+            self.get_logger().error(f'{self.write_error}; the recorder stops (metadata.yaml lists what is on disk)')
         return self.summary()
 
 
