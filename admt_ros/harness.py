@@ -58,6 +58,9 @@ _OUTER = {}                 # the environment before the outermost held domain s
 DISCOVERY_SETTLE_S = 1.0
 #: wall time the harness watches discovery before it starts any node (_precheck)
 PRECHECK_S = 0.5
+#: a plant process still alive this long after its final /diagnostics status is stopped (SIGTERM,
+#: then SIGKILL) and the run says so (``plant_exit_stuck_s``); the results are complete by then
+PLANT_EXIT_GRACE_S = 15.0
 #: bounded waits at the end of a run (wall seconds)
 END_WAIT_S = 5.0
 
@@ -395,6 +398,8 @@ class HarnessResult:
     stray_publishers: list = field(default_factory=list)   # other nodes publishing on the command topic
     record_with: str | None = None                         # 'nodes' | 'recorder' with record_dir
     record_merge: dict = field(default_factory=dict)       # record_with='nodes': merge(): messages, problems
+    plant_exit_stuck_s: float | None = None                # the plant's process did not end this long after its
+    #                                                        final status (PLANT_EXIT_GRACE_S): it was stopped
 
 
 def _params_list(d: dict):
@@ -466,6 +471,7 @@ class _Run:
         self.conflict = None
         self._last_check = 0.0
         self.stray_publishers: set = set()
+        self.plant_exit_stuck_s = None      # the plant's process outlived its final status (stopped)
 
     def _build(self):
         """The full graph (imports the plant model: its topics, names)."""
@@ -634,7 +640,7 @@ class _Run:
                              viewer_stats=_typed((obs.final('/foxglove_server') if obs is not None else None) or {}),
                              foreign_commands_seen=foreign_commands(spec, messages),
                              stray_publishers=sorted(self.stray_publishers), record_with=self.record_with,
-                             record_merge=dict(self.record_merge))
+                             record_merge=dict(self.record_merge), plant_exit_stuck_s=self.plant_exit_stuck_s)
 
     def _wait_collected(self):
         """Without a recorder: wait (bounded) until the observer holds what was reported."""
@@ -821,6 +827,7 @@ class _Subprocess(_Run):
             self.t0_node = time.monotonic()
             timer = self.node.create_timer(0.1, poll)
             deadline = time.monotonic() + self.timeout
+            finished_at = None
             while procs[plant].poll() is None:
                 self.spin(0.1 if self.observer is not None else 0.01)
                 self._check_domain()
@@ -839,10 +846,27 @@ class _Subprocess(_Run):
                     # with record_with='nodes' the recorder's part is merged with recovery below
                     raise NodeDied(role, name, rc, last, time.monotonic() - self.t0,
                                    self.record_dir if self.record_with == 'recorder' else None)
+                if finished_at is None and self.observer is not None and \
+                        self.observer.final(spec.plant.fqn) is not None:
+                    finished_at = time.monotonic()
+                if finished_at is not None and time.monotonic() - finished_at > PLANT_EXIT_GRACE_S:
+                    # its final status came, its process did not end: stop it and say so, instead
+                    # of waiting out the whole timeout (issue 21: once, 'finished' at 0.77 s and a
+                    # timeout at 65 s); the results are complete
+                    self.plant_exit_stuck_s = time.monotonic() - finished_at
+                    procs[plant].terminate()
+                    try:
+                        procs[plant].wait(timeout=5.0)
+                    except subprocess.TimeoutExpired:
+                        procs[plant].kill()
+                        procs[plant].wait()
+                    break
                 if time.monotonic() > deadline:
                     raise TimeoutError(f'scenario {spec.scenario.name} did not finish within {self.timeout:.0f} s: '
                                        f'{_tail(logs[plant])}')
             prc = procs[plant].returncode
+            if self.plant_exit_stuck_s is not None:
+                prc = 0 if prc in (-signal.SIGTERM, -signal.SIGKILL) else prc
             if prc == 2 and 'already runs' in _tail(logs[plant]):
                 raise GraphConflict(_tail(logs[plant]).splitlines()[-1])
             if prc < 0:                       # killed (kill -9): not a model error

@@ -58,6 +58,7 @@ def summarize(s, args, res) -> dict:
                'rejected_commands': ps.get('rejected_commands'), 'foreign_commands': ps.get('foreign_commands'),
                'foreign_commands_seen': getattr(res, 'foreign_commands_seen', 0),
                'stray_publishers': list(getattr(res, 'stray_publishers', []) or []),
+               'plant_exit_stuck_s': getattr(res, 'plant_exit_stuck_s', None),
                'stale_commands': ps.get('stale_commands'),
                'plant_error': res.plant_error, 'returncodes': res.returncodes,
                'topics': dict(res.received), 'topics_source': 'bag' if res.record_dir else 'collected',
@@ -216,6 +217,10 @@ def run(args) -> int:
         print(f'admt-ros run: warning: {stray} commands on {res.spec.ns}/effort_command did not come from the '
               f'bound controller {res.spec.controller.fqn if res.spec.controller else "(none)"} (a stray '
               'publisher on the graph); they are not in the signals', file=sys.stderr)
+    stuck = getattr(res, 'plant_exit_stuck_s', None)
+    if stuck is not None:
+        print(f'admt-ros run: warning: the plant {res.spec.plant.fqn} reported its end but its process was still '
+              f'running {stuck:.0f} s later; it was stopped (the results are complete)', file=sys.stderr)
     for line in (getattr(res, 'record_merge', None) or {}).get('problems', []):
         print(f'admt-ros run: warning: merging the bag {args.record}: {line}', file=sys.stderr)
     for t, (a, b) in res.lost.items():

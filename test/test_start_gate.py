@@ -81,3 +81,26 @@ def test_a_released_node_joins_the_graph_and_runs():
     assert seen, text[-800:]
     assert p.returncode == 0, text[-800:]
     assert 'stopped (waiting, by SIGINT' in text, text[-800:]
+
+
+def test_a_plant_that_outlives_its_final_status_is_stopped_and_named(monkeypatch):
+    """Issue 21: once, a plant logged 'finished' and the harness waited out its whole timeout.
+    A plant whose process hangs after its final status (here: a wrapper that sleeps after the
+    node's main returns) is stopped PLANT_EXIT_GRACE_S later, and the result says so."""
+    import sys
+
+    from admt_ros import harness
+    real = harness.node_command
+
+    def command(node):
+        if node.endswith('_plant'):
+            return [sys.executable, '-c', f'import time; from admt_ros.ros.entry import {node}; {node}(); '
+                    'time.sleep(3600)']
+        return real(node)
+    monkeypatch.setattr(harness, 'node_command', command)
+    monkeypatch.setattr(harness, 'PLANT_EXIT_GRACE_S', 1.0)
+    res = harness.run_scenario('continuum_circle_smbsc', mode='subprocess', duration=0.05, timeout=600)
+    assert res.plant_exit_stuck_s is not None and res.plant_exit_stuck_s >= 1.0
+    assert res.plant_exit == 0 or res.plant_exit is None or res.plant_exit < 0
+    assert res.plant_stats.get('steps') == 50
+    assert len(res.signals.t) == 51
