@@ -163,6 +163,7 @@ class PlantNode(Node):
         cp = self.cfg['clock_period']
         self._clock_every = max(1, int(round(cp * 1e9 / self.dt_ns))) if cp > 0 else 1
         self._clock_on = False
+        self._markers_due = None            # (t, t_ns, x, log time) of a marker step not drawn yet
         self._live = set()
         self._outputs_live = False
         # record.dir: this node writes what it produces on its per-step topics to its own bag
@@ -432,7 +433,21 @@ class PlantNode(Node):
             self._diagnostics(DiagnosticStatus.WARN, 'no command: applying zero effort')
 
     # ------------------------------------------------------------------ publishing
+    def _draw_markers(self):
+        """The MarkerArray of a marker step (``marker_period``), built after that step's
+        joint_states went out: 0.1-0.7 ms of Python that no longer delays the controller's state."""
+        due, self._markers_due = self._markers_due, None
+        t, t_ns, x, now = due
+        arr = msgs.marker_array(self.model.markers(t, x), t_ns)
+        if self.pub_markers in self._live:
+            self.pub_markers.publish(arr)
+            self.published[self._t_markers] += 1
+        if now is not None and self._tap is not None:     # encoded by the tap's thread; an empty array has no stamp
+            self._tap.put(self._t_markers, arr, now, t_ns if arr.markers else now)
+
     def _publish_state(self):
+        if self._markers_due is not None:
+            self._draw_markers()
         m = self.model
         k = self.stepper.k
         t_ns = k * self.dt_ns
@@ -468,12 +483,9 @@ class PlantNode(Node):
                 elif tap is not None:
                     tap.put(p.topic_name, filler.fill(t_ns, o), now, t_ns)
         if self._marker_every and k % self._marker_every == 0 and (tap is not None or self.pub_markers in live):
-            arr = msgs.marker_array(m.markers(t, self.x), t_ns)
-            if self.pub_markers in live:
-                self.pub_markers.publish(arr)
-                pub[self._t_markers] += 1
-            if tap is not None:            # encoded by the tap's thread; an empty array has no stamp
-                tap.put(self._t_markers, arr, now, t_ns if arr.markers else now)
+            # drawn off the step path: when the node next waits (poll), while the controller
+            # computes its answer, or at the next step at the latest
+            self._markers_due = (t, t_ns, self.x.copy(), now if tap is not None else None)
         if (self._clock_on or (tap is not None and self.pub_clock is not None)) and k % self._clock_every == 0:
             if self._clock_on:
                 self.pub_clock.publish(msgs.clock_msg(t_ns))
@@ -481,6 +493,8 @@ class PlantNode(Node):
             if tap is not None:
                 tap.put(self._t_clock, msgs.clock_cdr(t_ns), now, t_ns)
         if self.n_steps is not None and k >= self.n_steps:
+            if self._markers_due is not None:
+                self._draw_markers()
             self._finish()
 
     def stats(self) -> dict:
@@ -609,6 +623,8 @@ class PlantNode(Node):
         """run_node, after the loop: a plant stopped before its end (SIGINT/SIGTERM, Ctrl-C in
         ros2 launch) still reports what it did, in a last status and log line. Its own bag
         (record.dir) is closed in every case, with a log line of what it wrote per topic."""
+        if self._markers_due is not None and self.error is None:
+            self._draw_markers()            # the last marker step's drawing, not drawn yet
         self._close_tap()
         if self._closed or self.refusal is not None or self.error is not None or self.state == 'done':
             return
@@ -825,6 +841,8 @@ class PlantNode(Node):
             self._polled = True
             if self.stepper.rt_active:      # not lockstep's free-run timer
                 self._drop_step_timer()
+        if self._markers_due is not None:
+            self._draw_markers()
         return self.stepper.poll()
 
     def _watch(self):
