@@ -24,6 +24,10 @@ def add_arguments(p):
     p.add_argument('--dt', type=positive('s'), help='override the control period [s]')
     p.add_argument('--mode', choices=('subprocess', 'inprocess'), default='subprocess',
                    help='each node its own process (default), or all nodes in this process')
+    p.add_argument('--single-process', dest='mode', action='store_const', const='inprocess',
+                   help="the same as --mode inprocess: the graph's nodes (plant, controller, recorder) in this "
+                        'process and one EventsExecutor (no process start-ups, no DDS serialisation between '
+                        'processes; one core)')
     p.add_argument('--time-mode', choices=('lockstep', 'realtime'), help='override the time mode')
     p.add_argument('--record', metavar='DIR', help='record every topic of the graph to a rosbag2/MCAP bag in DIR '
                                                   '(the signals are then read back from the bag)')

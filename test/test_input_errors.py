@@ -207,3 +207,11 @@ def test_every_subcommand_and_option_has_help():
     top = ap.format_help()
     for name in list(COMMANDS) + ['reproduce']:
         assert name in ap.epilog and f'    {name}' in top, name
+
+
+def test_single_process_is_mode_inprocess():
+    """`admt-ros run --single-process` (issue 23): the nodes in one process and one EventsExecutor."""
+    from admt_ros.cli import build_parser
+    args = build_parser().parse_args(['run', 'continuum_circle_smbsc', '--single-process'])
+    assert args.mode == 'inprocess'
+    assert build_parser().parse_args(['run', 'continuum_circle_smbsc']).mode == 'subprocess'
