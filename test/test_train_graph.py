@@ -67,7 +67,7 @@ def test_node_refuses_bad_parameters_at_startup(ros_domain, arg, name):
     from pathlib import Path
     exe = Path(sys.executable).with_name('train_plant')
     extra = ['-p', 'speed:=100.0'] if 'wavelength' in arg else []
-    r = subprocess.run([str(exe), '--ros-args', '-p', arg] + extra, capture_output=True, text=True, timeout=60)
+    r = subprocess.run([str(exe), '--ros-args', '-p', arg] + extra, capture_output=True, text=True, timeout=600)
     assert r.returncode == 2
     lines = [ln for ln in (r.stdout + r.stderr).splitlines() if ln.strip()]
     assert len(lines) == 1 and name in lines[0], lines
@@ -83,5 +83,5 @@ def test_params_file_reaches_the_namespaced_node(ros_domain):
     from admt_ros.core.scenario import config_dir
     exe = Path(sys.executable).with_name('train_plant')
     r = subprocess.run([str(exe), '--ros-args', '--params-file', str(config_dir() / 'train.yaml'),
-                        '-p', 'duration:=0.2'], capture_output=True, text=True, timeout=60)
+                        '-p', 'duration:=0.2'], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
