@@ -278,3 +278,188 @@ def test_fuzzy_rejects_a_sudden_movement_pulse():
     assert np.max(np.abs(e_hit[late] - e_calm[late])) < 5e-5       # and it is gone 0.4 s later
     # the force answers the pulse: larger than in the calm run while it acts
     assert np.max(np.abs(hit.u[during])) > np.max(np.abs(calm.u[during])) + 5.0
+
+
+# ----------------------------------------------------------------------------- compiled per-step path
+# Prr3Robot.step (K.advance + K.post_step), outputs (K.world_pose) and the IK / rehabilitation
+# reference (K.inverse_kinematics, K.rehab_reference) against the Python paths they replace,
+# kept callable as step_reference, outputs_reference, inverse_kinematics_reference, call_reference.
+
+def _outcome(fn, *args):
+    try:
+        return 'ok', fn(*args)
+    except (ModelError, ParameterError) as exc:
+        return type(exc).__name__, str(exc)
+
+
+def _assert_same(new, ref):
+    """Both returned the same array bit for bit, or raised the same error with the same text."""
+    assert new[0] == ref[0], (new, ref)
+    if new[0] == 'ok':
+        np.testing.assert_array_equal(new[1], ref[1])
+    else:
+        assert new[1] == ref[1]
+
+
+def _both(robot, t, x, u, dt):
+    new = _outcome(robot.step, t, x, u, dt)
+    _assert_same(new, _outcome(robot.step_reference, t, x, u, dt))
+    return new
+
+
+def test_compiled_step_raises_the_reference_errors_on_crafted_states():
+    r = Prr3Robot()
+    x = r.initial_state()
+    z3 = np.zeros(3)
+    xi = x.copy()
+    xi[3] = np.inf
+    cases = {   # (x, u, dt) -> the start of the ModelError both paths must raise, word for word
+        'non-finite or malformed state': [(xi, z3, 1e-3), (x[:14], z3, 1e-3), (xi, np.array([0.0, np.nan]), 1e-3)],
+        'non-finite or malformed slider forces': [(x, np.array([0.0, np.nan, 0.0]), 1e-3),
+                                                  (x, np.array([0.0, 1.0]), 1e-3)],
+        'constraint projection failed': [(x, np.full(3, 1e12), 1e-3)],
+        'singular configuration near sliders': [(x, np.full(3, 1e300), 1e-3)],     # a solve in the RK4 fails
+    }
+    for head, runs in cases.items():
+        for (xx, uu, dt) in runs:
+            kind, msg = _both(r, 0.0, xx, uu, dt)
+            assert kind == 'ModelError' and msg.startswith(head), (head, msg)
+    # the projection residual: a 50 ms step at 1 m/s with a loose projection tolerance
+    rr = Prr3Robot(projection_tol=1e-2, initial_velocity=[1.0, -1.0, 0.5])
+    kind, msg = _both(rr, 0.0, rr.initial_state(), z3, 5e-2)
+    assert msg.startswith('constraint projection failed (residual 0.000134)'), msg
+    # S^T M S: a platform without inertia on massless links (built without the start-up check)
+    rs = Prr3Robot(platform_inertia_factor=0.0, link_mass=1e-12, link_inertia_factor=0.0)
+    kind, msg = _both(rs, 0.0, x, z3, 1e-3)
+    assert msg.startswith('t=0.001000s: reduced mass matrix S^T M S not positive definite'), msg
+    # free fall: the compiled path meets the singular configuration (cond) at the same step with
+    # the same text; with the cond check off it meets the assembly-signature flip instead
+    for kw, head in (({}, 'singular configuration (cond of the constraint Jacobian'),
+                     ({'singular_cond': 1e300}, 'the robot crossed a singular configuration (assembly signature')):
+        rf = Prr3Robot(load_force=0.0, **kw)
+        xf = rf.initial_state()
+        for k in range(2000):
+            kind, out = _both(rf, k * 1e-3, xf, z3, 1e-3)
+            if kind != 'ok':
+                break
+            xf = out
+        assert kind == 'ModelError' and head in out and 200 < k < 400, (k, out)
+
+
+def test_compiled_step_signature_is_right_for_any_state_passed_in():
+    """The signature of x is reused from the previous step only when x is that step's result:
+    states on the two sides of a singularity, interleaved, step exactly as the reference."""
+    r = Prr3Robot()
+    up = r.initial_state()
+    down = np.concatenate([r.inverse_kinematics(-0.35, 0.0, 0.1), np.zeros(3)])
+    assert r.signature(up[:12]) != r.signature(down[:12])
+    u = np.array([3.0, -2.0, 1.0])
+    xs = [up, down]
+    for k in range(12):
+        i = k % 2 if k < 6 else (k // 3) % 2
+        kind, out = _both(r, k * 1e-3, xs[i], u, 1e-3)
+        assert kind == 'ok', out
+        xs[i] = out
+    # the state array the caller passes in is not modified
+    x = up.copy()
+    r.step(0.0, x, u, 1e-3)
+    np.testing.assert_array_equal(x, up)
+
+
+@pytest.mark.parametrize('name', ['prr3_rehab_fuzzy', 'prr3_rehab_smbsc', 'prr3_rehab_fl'])
+def test_compiled_paths_follow_the_python_reference_bit_for_bit(name):
+    """300 closed-loop steps of each shipped 3PRR scenario's models, and with a pulse, an impulse
+    between two steps' instants and sub-steps: states, forces, plant and reference outputs equal."""
+    from admt_ros.core import scenario as scn
+    variants = [{}, {'disturbance': 'pulse', 'disturbance_time': 0.1003, 'disturbance_duration': 0.05,
+                     'disturbance_force': [0.0, -40.0, 0.0], 'disturbance_moment': 2.0},
+                {'disturbance': 'impulse', 'disturbance_time': 0.1505, 'disturbance_force': [0.0, -0.5, 0.0],
+                 'disturbance_moment': 0.01, 'substeps': 3}]
+    if name != 'prr3_rehab_fuzzy':
+        variants = variants[:1]
+    for extra in variants:
+        runs = []
+        for python in (False, True):
+            s = scn.load(name)
+            s.plant.params.update(extra)
+            plant, ctrl, ref = scn.build(s)
+            if python:
+                plant.step, plant.outputs, ref = plant.step_reference, plant.outputs_reference, ref.call_reference
+            runs.append(simulate(plant, ctrl, ref, duration=0.3, dt=s.dt))
+        new, old = runs
+        assert new.error is None and old.error is None
+        for key in ('q', 'qd', 'u', 'q_ref', 'qd_ref', 'qdd_ref'):
+            np.testing.assert_array_equal(getattr(new, key), getattr(old, key), err_msg=f'{name} {extra} {key}')
+        assert new.outputs.keys() == old.outputs.keys() and new.ref_task.keys() == old.ref_task.keys()
+        for k in new.outputs:
+            np.testing.assert_allclose(new.outputs[k], old.outputs[k], rtol=0, atol=1e-15, err_msg=k)
+        for k in new.ref_task:
+            np.testing.assert_allclose(new.ref_task[k], old.ref_task[k], rtol=0, atol=1e-12, err_msg=k)
+        if not extra:
+            calm = new.q
+        else:                   # the disturbance really acted (the segment path was exercised)
+            assert np.max(np.abs(new.q - calm)) > 1e-6, extra
+
+
+def test_compiled_outputs_equal_the_reference_in_every_quaternion_branch():
+    from admt_ros.models.prr3 import P_WORLD
+    r = Prr3Robot()
+    rng = np.random.default_rng(7)
+    seen = set()
+    for _ in range(4000):
+        x = np.concatenate([rng.normal(0.0, 0.3, 3), rng.uniform(-math.pi, math.pi, 3), rng.normal(0.0, 1.0, 9)])
+        new, old = r.outputs(0.0, x), r.outputs_reference(0.0, x)
+        assert new.keys() == old.keys()
+        for k in new:
+            assert (new[k].kind, tuple(new[k].labels), new[k].frame) == (old[k].kind, tuple(old[k].labels), old[k].frame)
+            np.testing.assert_allclose(new[k].values, old[k].values, rtol=0, atol=1e-15, err_msg=k)
+        Rw = P_WORLD @ K.rotation(*x[3:6]) @ P_WORLD.T
+        tr = np.trace(Rw)
+        seen.add(0 if tr > 0 else 1 if Rw[0, 0] > Rw[1, 1] and Rw[0, 0] > Rw[2, 2] else 2 if Rw[1, 1] > Rw[2, 2] else 3)
+    assert seen == {0, 1, 2, 3}
+    # the output arrays are the model's own (writing to them does not write to the state)
+    x = r.initial_state()
+    x0 = x.copy()
+    for o in r.outputs(0.0, x).values():
+        o.values[:] = 7.0
+    np.testing.assert_array_equal(x, x0)
+
+
+def test_compiled_ik_and_rehab_reference_agree_with_python_to_1e_12():
+    rng = np.random.default_rng(3)
+    for br in ([1, 1, -1], [-1, 1, -1], [1, -1, 1]):
+        r = Prr3Robot(branches=br)
+        n_ok = 0
+        for _ in range(1500):
+            y, z, psi = rng.uniform(-0.6, 0.6), rng.uniform(-0.3, 0.3), rng.uniform(-1.5, 1.5)
+            new = _outcome(r.inverse_kinematics, y, z, psi, 'somewhere')
+            old = _outcome(r.inverse_kinematics_reference, y, z, psi, 'somewhere')
+            assert new[0] == old[0], (y, z, psi, new, old)
+            if new[0] == 'ok':
+                n_ok += 1
+                assert np.max(np.abs(new[1] - old[1])) <= 1e-12
+            else:
+                assert new[1] == old[1] and "parameter 'somewhere'" in new[1] and 'unreachable' in new[1]
+        assert 300 < n_ok < 1400          # both reachable and unreachable poses were drawn
+    robot = Prr3Robot()
+    for params in ({}, {'amplitude': 0.5, 'omega': 2.3, 'phase': 0.4, 'height': 0.3, 'z': 0.05},
+                   {'amplitude': -0.2, 'omega': 0.0, 'height': 0.42, 'z': -0.08}):
+        ref = RehabReference(robot, **params)
+        for t in np.concatenate([np.linspace(0.0, 12.6, 1261), rng.uniform(0.0, 100.0, 300)]):
+            a, b = ref(float(t)), ref.call_reference(float(t))
+            for key in ('q', 'qd', 'qdd'):
+                assert np.max(np.abs(getattr(a, key) - getattr(b, key))) <= 1e-12, (params, t, key)
+            assert a.task.keys() == b.task.keys()
+            pa, pb = a.task['platform_reference'], b.task['platform_reference']
+            assert pa.kind == pb.kind and np.max(np.abs(pa.values - pb.values)) <= 1e-12
+    # unreachable (leg 1 too short once psi < -0.85 rad): the same ParameterError, word for word
+    ref = RehabReference(robot, amplitude=1.2)
+    kinds = set()
+    for t in (0.0, 3.0, 3.9, 4.0, 4.5, 5.0):
+        new, old = _outcome(ref, t), _outcome(ref.call_reference, t)
+        _assert_same((new[0], new[1].q if new[0] == 'ok' else new[1]), (old[0], old[1].q if old[0] == 'ok' else old[1]))
+        kinds.add(new[0])
+    assert kinds == {'ok', 'ParameterError'}
+    kind, msg = _outcome(ref, 4.0)
+    assert kind == 'ParameterError' and msg.startswith("parameter 'amplitude': reference unreachable at t=4.0000 s")
+    assert 'leg ' in msg and 'needs sin(alpha_' in msg

@@ -36,6 +36,15 @@ from . import prr3_kernels as K
 #: paper frame -> world frame (REP 103): world = P @ paper
 P_WORLD = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 DISTURBANCES = ('none', 'pulse', 'impulse')
+_COORD_LABELS = ('x', 'y', 'z', 'psi', 'theta', 'phi')
+_LINK_LABELS = ('alpha_1', 'alpha_2', 'alpha_3')
+
+
+def _carray(a):
+    """a as a C-contiguous, writeable float64 array (the layout the compiled kernels are cached
+    for: another layout or a read-only buffer would compile a second specialisation mid-run)."""
+    a = np.asarray(a, float)
+    return a if a.flags.carray else a.copy()
 
 
 def _quat(R):
@@ -123,6 +132,9 @@ class Prr3Robot(PlantModel):
         self.prm = np.array([p['a'], p['b'], p['l'], p['platform_mass'], p['link_mass'], p['g'],
                              p['link_inertia_factor'], p['platform_inertia_factor'], h, -h, p['load_force']])
         self._zero3 = np.zeros(3)
+        # the last configuration whose assembly signature K.post_step computed, and that signature
+        self._memo_q = np.full(12, np.nan)
+        self._memo_sig = np.zeros(5, np.int64)
         self.last_residual = 0.0
         self.last_drift = 0.0
         self._q0 = self.inverse_kinematics(*p['initial_pose'], where='initial_pose')
@@ -139,6 +151,13 @@ class Prr3Robot(PlantModel):
 
     def inverse_kinematics(self, y, z, psi, where='pose'):
         """Closed-form IK: platform (y, z, roll psi) -> full q (12). ParameterError if unreachable."""
+        bad, _, q = K.inverse_kinematics(float(y), float(z), float(psi), self.prm, self.branches)
+        if bad:
+            return self.inverse_kinematics_reference(y, z, psi, where)   # raises naming the leg
+        return q
+
+    def inverse_kinematics_reference(self, y, z, psi, where='pose'):
+        """:meth:`inverse_kinematics` in Python (the reference of K.inverse_kinematics)."""
         a, l = self.params['a'], self.params['l']
         B = self.platform_B(y, z, psi)
         q = np.zeros(12)
@@ -156,12 +175,19 @@ class Prr3Robot(PlantModel):
     def check_configuration(self, q, where='configuration'):
         """ModelError if q is near a singularity (constraint Jacobian or S^T M S)."""
         cond, lo, hi = K.conditioning(q, self.prm)
-        if not np.isfinite(cond) or cond > self.params['singular_cond']:
-            raise ModelError(f'{where}: singular configuration (cond of the constraint Jacobian '
-                             f'{cond:.3g} > singular_cond {self.params["singular_cond"]:.3g}) at sliders {q[9:12]}')
-        if not lo > 1e-9 * max(hi, 1e-300):
-            raise ModelError(f'{where}: reduced mass matrix S^T M S not positive definite (eigenvalues {lo:.3g}, {hi:.3g})')
+        err = self._configuration_error(cond, lo, hi, q, where)
+        if err is not None:
+            raise err
         return cond, lo, hi
+
+    def _configuration_error(self, cond, lo, hi, q, where):
+        """The ModelError of :meth:`check_configuration` for (cond, lo, hi) at q, or None."""
+        if not np.isfinite(cond) or cond > self.params['singular_cond']:
+            return ModelError(f'{where}: singular configuration (cond of the constraint Jacobian '
+                              f'{cond:.3g} > singular_cond {self.params["singular_cond"]:.3g}) at sliders {q[9:12]}')
+        if not lo > 1e-9 * max(hi, 1e-300):
+            return ModelError(f'{where}: reduced mass matrix S^T M S not positive definite (eigenvalues {lo:.3g}, {hi:.3g})')
+        return None
 
     def signature(self, q):
         """Signs that change only through a singular configuration: cos(alpha_i) (leg
@@ -175,6 +201,10 @@ class Prr3Robot(PlantModel):
         cross = d1[0] * w[1] - d1[1] * w[0]
         return (int(np.sign(ca[0])), int(np.sign(ca[1])), int(np.sign(ca[2])),
                 int(np.sign(math.sin(q[7]))), int(np.sign(cross)))
+
+    def _signature_error(self, t1, q, sig0, sig1):
+        return ModelError(f't={t1:.6f}s: the robot crossed a singular configuration (assembly signature '
+                          f'{sig0} -> {sig1}: cos(alpha_1..3), sin(alpha_2), leg-1 line vs B23) near sliders {q[9:12]}')
 
     def forward_kinematics(self, s, guess=None, tol=1e-13):
         """Numerical FK: sliders (3) -> full q (12) by Newton on the nine constraints.
@@ -257,6 +287,99 @@ class Prr3Robot(PlantModel):
         return v + np.linalg.solve(S.T @ Mm @ S, S.T @ Qi)
 
     def step(self, t, x, u, dt):
+        """One control period: :meth:`step_reference`'s arithmetic and errors, with the input
+        checks, the RK4 segment and every post-step check in two compiled calls
+        (``K.advance``, ``K.post_step``); Python formats a message only when a check fails."""
+        x = _carray(x)
+        u = _carray(u)
+        if x.shape != (15,) or u.shape != (3,):
+            return self.step_reference(t, x, u, dt)       # raises the malformed-input error
+        p = self.params
+        t1 = t + dt
+        if p['disturbance'] == 'none':
+            fext, mx = self._zero3, 0.0
+        else:
+            cuts, kick = self._cuts(t, dt)
+            if kick is not None or len(cuts) > 2:
+                return self._step_segments(t, x, u, dt, cuts, kick)
+            fext, mx = self._pulse(t, t1)
+        span = t1 - t
+        n = max(1, int(math.ceil(p['substeps'] * span / dt - 1e-9)))
+        try:
+            code, xn, drift, res = K.advance(x, u, fext, mx, self.prm, span / n, n, p['projection_tol'])
+        except Exception as exc:  # numba LinAlgError on a singular solve
+            raise ModelError(f'singular configuration near sliders {x[9:12]}: {exc}') from None
+        if code:
+            raise self._input_error(code, u)
+        return self._checked(t1, x, xn, drift, res)
+
+    def _checked(self, t1, x, xn, drift, res):
+        """xn after K.post_step's checks (the ModelError of the first that fails)."""
+        code, cond, lo, hi, sig0, sig1 = K.post_step(x, xn, res, self.prm, float(self.params['singular_cond']),
+                                                      self._memo_q, self._memo_sig)
+        if code:
+            q = xn[:12]
+            if code == K.BAD_PROJECTION:
+                raise ModelError(f'constraint projection failed (residual {res:.3g}) near sliders {q[9:12]}')
+            if code == K.SIGNATURE:
+                raise self._signature_error(t1, q, tuple(int(k) for k in sig0), tuple(int(k) for k in sig1))
+            raise self._configuration_error(cond, lo, hi, q, f't={t1:.6f}s')
+        self.last_drift, self.last_residual = drift, res
+        return xn
+
+    def _input_error(self, code, u):
+        if code == K.BAD_STATE:
+            return ModelError('non-finite or malformed state')
+        return ModelError(f'non-finite or malformed slider forces {u}')
+
+    def _cuts(self, t, dt):
+        """Break points of (t, t + dt) (pulse edges, the impulse instant) and the kick time or None."""
+        p = self.params
+        eps = 1e-12
+        cuts = [t, t + dt]
+        kick = None
+        if p['disturbance'] == 'impulse':
+            td = p['disturbance_time']
+            if t - eps <= td < t + dt - eps:
+                kick = max(td, t)
+                if kick > t + eps:
+                    cuts.insert(1, kick)
+                else:
+                    kick = t
+        elif p['disturbance'] == 'pulse':
+            ts = p['disturbance_time']
+            cuts[1:1] = [e for e in (ts, ts + p['disturbance_duration']) if t + eps < e < t + dt - eps]
+        return cuts, kick
+
+    def _step_segments(self, t, x, u, dt, cuts, kick):
+        """A step with break points: one RK4 segment per sub-interval, the impulse at ``kick``."""
+        # numpy checks on these rare steps: a kernel of their own would first load mid-run
+        if not np.all(np.isfinite(x)):
+            raise self._input_error(K.BAD_STATE, u)
+        if not np.all(np.isfinite(u)):
+            raise self._input_error(K.BAD_INPUT, u)
+        p = self.params
+        q, v = x[:12].copy(), x[12:].copy()
+        n_total = p['substeps']
+        drift = 0.0
+        res = 0.0
+        for t0, t1 in zip(cuts[:-1], cuts[1:]):
+            if kick is not None and t0 == kick:
+                v = self._apply_impulse(q, v)
+            span = t1 - t0
+            n = max(1, int(math.ceil(n_total * span / dt - 1e-9)))
+            fext, mx = self._pulse(t0, t1)
+            try:
+                q, v, pre, post = K.rk4_steps(q, v, u, fext, mx, self.prm, span / n, n, p['projection_tol'])
+            except Exception as exc:  # numba LinAlgError on a singular solve
+                raise ModelError(f'singular configuration near sliders {q[9:12]}: {exc}') from None
+            drift = max(drift, pre)
+            res = max(res, post)
+        return self._checked(t + dt, x, np.concatenate([q, v]), drift, res)
+
+    def step_reference(self, t, x, u, dt):
+        """The step in Python around ``K.rk4_steps`` (numpy checks, :meth:`check_configuration`,
+        :meth:`signature`): the reference :meth:`step` is tested against, bit for bit."""
         x = np.asarray(x, float)
         u = np.asarray(u, float)
         if x.shape != (15,) or not np.all(np.isfinite(x)):
@@ -300,8 +423,7 @@ class Prr3Robot(PlantModel):
         self.check_configuration(q, f't={t + dt:.6f}s')
         sig0, sig1 = self.signature(x[:12]), self.signature(q)
         if sig0 != sig1:
-            raise ModelError(f't={t + dt:.6f}s: the robot crossed a singular configuration (assembly signature '
-                             f'{sig0} -> {sig1}: cos(alpha_1..3), sin(alpha_2), leg-1 line vs B23) near sliders {q[9:12]}')
+            raise self._signature_error(t + dt, q, sig0, sig1)
         self.last_drift, self.last_residual = drift, res
         return np.concatenate([q, v])
 
@@ -313,6 +435,15 @@ class Prr3Robot(PlantModel):
         return K.null_space(x[:12], self.prm) @ x[12:15]
 
     def outputs(self, t, x):
+        q = _carray(x)[:12]
+        return {
+            'platform': Output('pose', K.world_pose(q)),
+            'platform_coordinates': Output('vector', q[0:6].copy(), _COORD_LABELS, 'prr3_paper'),
+            'link_angles': Output('vector', q[6:9].copy(), _LINK_LABELS),
+        }
+
+    def outputs_reference(self, t, x):
+        """:meth:`outputs` in numpy (P_WORLD products, :func:`_quat`): the reference it is tested against."""
         q = x[:12]
         R = K.rotation(q[3], q[4], q[5])
         pos = P_WORLD @ q[0:3]
@@ -484,13 +615,29 @@ class RehabReference(_SliderReference):
         s, c = math.sin(w * t + ph), math.cos(w * t + ph)
         return (p['height'], p['z'], A * s), (0.0, 0.0, A * w * c), (0.0, 0.0, -A * w * w * s)
 
+    def _compiled(self, t):
+        """K.rehab_reference at t: (q, s, s', s'', world pose) or None where a leg cannot reach."""
+        p = self.params
+        pl = self.plant
+        bad, q, s, sd, sdd, pose = K.rehab_reference(float(t), float(p['amplitude']), float(p['omega']),
+                                                     float(p['phase']), float(p['height']), float(p['z']),
+                                                     pl.prm, pl.branches)
+        return None if bad else (q, s, sd, sdd, pose)
+
     def _solve(self, t):
-        """(q_full, s, s', s'') at t; ParameterError if unreachable."""
+        """(q_full, s, s', s'') at t (compiled); ParameterError if unreachable."""
+        r = self._compiled(t)
+        if r is None:
+            return self._solve_reference(t)    # raises the ParameterError naming the leg
+        return r[:4]
+
+    def _solve_reference(self, t):
+        """(q_full, s, s', s'') at t in Python (the reference of K.rehab_reference); ParameterError if unreachable."""
         pl = self.plant
         (y, z, psi), (_, _, dpsi), (_, _, ddpsi) = self.pose(t)
         b, l = pl.params['b'], pl.params['l']
         try:
-            q = pl.inverse_kinematics(y, z, psi, where='amplitude')
+            q = pl.inverse_kinematics_reference(y, z, psi, where='amplitude')
         except ParameterError as exc:
             raise ParameterError('amplitude', f'reference unreachable at t={t:.4f} s (psi={psi:.4f} rad): '
                                  f'{str(exc).split(": ", 1)[1]}') from None
@@ -523,7 +670,15 @@ class RehabReference(_SliderReference):
                                  f'(psi={self.pose(t)[0][2]:.4f} rad): {exc}') from None
 
     def __call__(self, t):
-        q, s, sd, sdd = self._solve(t)
+        r = self._compiled(t)
+        if r is None:
+            return self.call_reference(t)      # raises the ParameterError naming the leg
+        q, s, sd, sdd, pose = r
+        return RefSample(s, sd, sdd, {'platform_reference': Output('pose', pose)})
+
+    def call_reference(self, t):
+        """:meth:`__call__` in Python (IK loop, numpy pose): the reference the compiled one is tested against."""
+        q, s, sd, sdd = self._solve_reference(t)
         R = K.rotation(q[3], 0.0, 0.0)
         pose = np.concatenate([P_WORLD @ q[0:3], _quat(P_WORLD @ R @ P_WORLD.T)])
         return RefSample(s, sd, sdd, {'platform_reference': Output('pose', pose)})

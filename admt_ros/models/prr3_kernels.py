@@ -474,3 +474,210 @@ def conditioning(q, prm):
     Mr = 0.5 * (Mr + Mr.T)
     ev = np.linalg.eigvalsh(Mr)
     return cond, ev[0], ev[-1]
+
+
+# ----------------------------------------------------------------------------- per-step checks
+# One call after the RK4 step returns everything Prr3Robot.step decides on, so the 1 kHz
+# path is two kernel calls (advance, post_step) and Python only formats a message when a
+# check fails (the reference Python path is Prr3Robot.step_reference; the tests compare).
+
+#: post_step / advance codes
+OK, BAD_STATE, BAD_INPUT, BAD_PROJECTION, SINGULAR, NOT_SPD, SIGNATURE = 0, 1, 2, 3, 4, 5, 6
+
+
+@njit(cache=True)
+def _sgn(v):
+    """int(np.sign(v)) for a finite v."""
+    if v > 0.0:
+        return 1
+    if v < 0.0:
+        return -1
+    return 0
+
+
+@njit(cache=True)
+def assembly_signature(q, prm):
+    """(5,) int: signs of cos(alpha_1..3), sin(alpha_2) and of the side of B23 with respect to
+    the line of leg 1 (the same arithmetic as Prr3Robot.signature_reference)."""
+    out = np.empty(5, np.int64)
+    for i in range(3):
+        out[i] = _sgn(math.cos(q[6 + i]))
+    out[3] = _sgn(math.sin(q[7]))
+    C = slider_points(q, prm)
+    B = platform_points(q, prm)
+    d1y, d1z = B[0, 1] - C[0, 1], B[0, 2] - C[0, 2]
+    wy, wz = B[1, 1] - B[0, 1], B[1, 2] - B[0, 2]
+    out[4] = _sgn(d1y * wz - d1z * wy)
+    return out
+
+
+@njit(cache=True)
+def _all_finite(a):
+    for k in range(a.shape[0]):
+        if not np.isfinite(a[k]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def inputs_code(x, u):
+    """BAD_STATE if x has a non-finite entry, else BAD_INPUT if u has one, else OK."""
+    if not _all_finite(x):
+        return BAD_STATE
+    if not _all_finite(u):
+        return BAD_INPUT
+    return OK
+
+
+@njit(cache=True)
+def advance(x, u, fext, mx, prm, h, n, tol):
+    """Input checks and n RK4 steps from x (15) with the forces held (one segment).
+
+    Returns (code, x_new (15), drift, residual): code BAD_STATE / BAD_INPUT before any step;
+    drift and residual are max(0, pre), max(0, post) of :func:`rk4_steps`.
+    """
+    xn = np.empty(15)
+    code = inputs_code(x, u)
+    if code != OK:
+        return code, xn, 0.0, 0.0
+    q, v, pre, post = rk4_steps(x[:12].copy(), x[12:].copy(), u, fext, mx, prm, h, n, tol)
+    xn[:12] = q
+    xn[12:] = v
+    return OK, xn, (pre if pre > 0.0 else 0.0), (post if post > 0.0 else 0.0)
+
+
+@njit(cache=True)
+def post_step(x0, xn, res, prm, singular_cond, memo_q, memo_sig):
+    """The checks after a step from x0 to xn, in Prr3Robot.step_reference's order.
+
+    Returns (code, cond, lo, hi, sig0, sig1): BAD_PROJECTION (non-finite xn or residual
+    not <= 1e-8), SINGULAR (cond not finite or > singular_cond), NOT_SPD (S^T M S),
+    SIGNATURE (assembly signature of xn differs from x0's), or OK.
+
+    ``memo_q`` (12) / ``memo_sig`` (5) hold the last configuration whose signature was
+    computed and that signature: x0's is taken from them when x0[:12] equals memo_q entry
+    for entry (the signature is a function of those 12 values, so this is exact for any
+    x0), and xn's is stored there. Start memo_q as NaN (equal to nothing).
+    """
+    sig0 = np.zeros(5, np.int64)
+    sig1 = np.zeros(5, np.int64)
+    nan = np.nan
+    if not _all_finite(xn) or not res <= 1e-8:
+        return BAD_PROJECTION, nan, nan, nan, sig0, sig1
+    q = xn[:12].copy()
+    cond, lo, hi = conditioning(q, prm)
+    if not np.isfinite(cond) or cond > singular_cond:
+        return SINGULAR, cond, lo, hi, sig0, sig1
+    if not lo > 1e-9 * max(hi, 1e-300):
+        return NOT_SPD, cond, lo, hi, sig0, sig1
+    same = True
+    for k in range(12):
+        if not x0[k] == memo_q[k]:
+            same = False
+            break
+    if same:
+        sig0[:] = memo_sig
+    else:
+        sig0 = assembly_signature(x0[:12].copy(), prm)
+    sig1 = assembly_signature(q, prm)
+    memo_q[:] = q
+    memo_sig[:] = sig1
+    for k in range(5):
+        if sig0[k] != sig1[k]:
+            return SIGNATURE, cond, lo, hi, sig0, sig1
+    return OK, cond, lo, hi, sig0, sig1
+
+
+# ----------------------------------------------------------------------------- outputs and IK
+_PERM = np.array([2, 0, 1])     # world_i = paper_PERM[i] (prr3.P_WORLD)
+
+
+@njit(cache=True)
+def quat(R):
+    """Unit quaternion (x, y, z, w) of a rotation matrix (prr3._quat's branches)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    out = np.empty(4)
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        w, x, y, z = 0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2]) * 2
+        w, x, y, z = (R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = math.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2]) * 2
+        w, x, y, z = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s
+    else:
+        s = math.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1]) * 2
+        w, x, y, z = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s
+    out[0], out[1], out[2], out[3] = x, y, z, w
+    return out
+
+
+@njit(cache=True)
+def world_pose(q):
+    """(7,): platform position and quaternion in the world frame (REP 103), from the paper-frame
+    centre q[0:3] and R = rotation(q[3], q[4], q[5]); the permutation P_WORLD applied by index."""
+    R = rotation(q[3], q[4], q[5])
+    Rw = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            Rw[i, j] = R[_PERM[i], _PERM[j]]
+    out = np.empty(7)
+    for i in range(3):
+        out[i] = q[_PERM[i]]
+    out[3:] = quat(Rw)
+    return out
+
+
+@njit(cache=True)
+def inverse_kinematics(y, z, psi, prm, branches):
+    """Closed-form IK (Prr3Robot.inverse_kinematics): (bad leg (0 = reachable, else 1..3), sin
+    alpha of that leg, q (12))."""
+    a, b, l = prm[0], prm[1], prm[2]
+    h = b * math.sqrt(3.0) / 2.0
+    sp, cp = math.sin(psi), math.cos(psi)
+    By = (y - b * sp, y + 0.5 * b * sp, y + 0.5 * b * sp)
+    Bz = (z + b * cp, z - 0.5 * b * cp, z - 0.5 * b * cp)
+    q = np.zeros(12)
+    q[1], q[2], q[3] = y, z, psi
+    for i in range(3):
+        sa = By[i] / l
+        if abs(sa) > 1.0:
+            return i + 1, sa, q
+        ca = branches[i] * math.sqrt(max(1.0 - sa * sa, 0.0))
+        q[6 + i] = math.atan2(sa, ca)
+        q[9 + i] = a - Bz[i] - l * ca if i == 0 else Bz[i] + a - l * ca
+    return 0, 0.0, q
+
+
+@njit(cache=True)
+def rehab_reference(t, amp, omega, phase, height, zc, prm, branches):
+    """RehabReference at t: (bad leg (0 = reachable), q (12), s, s', s'', world pose (7))."""
+    l, b = prm[2], prm[1]
+    sn, cs = math.sin(omega * t + phase), math.cos(omega * t + phase)
+    psi, dpsi, ddpsi = amp * sn, amp * omega * cs, -amp * omega * omega * sn
+    bad, sa, q = inverse_kinematics(height, zc, psi, prm, branches)
+    s = q[9:12].copy()
+    sd = np.zeros(3)
+    sdd = np.zeros(3)
+    pose = np.zeros(7)
+    if bad:
+        return bad, q, s, sd, sdd, pose
+    sp, cp = math.sin(psi), math.cos(psi)
+    ry_ = (-b, 0.5 * b, 0.5 * b)
+    rz_ = (b, -0.5 * b, -0.5 * b)
+    for i in range(3):
+        ry, rz = ry_[i], rz_[i]
+        yd = ry * cp * dpsi
+        # math.pow: the libm call Python's float ** int makes (numba's ** multiplies out)
+        ydd = -ry * sp * math.pow(dpsi, 2.0) + ry * cp * ddpsi
+        zd = -rz * sp * dpsi
+        zdd = -rz * cp * math.pow(dpsi, 2.0) - rz * sp * ddpsi
+        al = q[6 + i]
+        ca = math.cos(al)
+        ta = math.tan(al)
+        sgn = -1.0 if i == 0 else 1.0
+        sd[i] = sgn * zd + ta * yd
+        sdd[i] = sgn * zdd + ta * ydd + yd * yd / (l * math.pow(ca, 3.0))
+    pose = world_pose(q)
+    return 0, q, s, sd, sdd, pose
