@@ -771,6 +771,8 @@ class _Subprocess(_Run):
         procs, logs, seen = {}, {}, {}
         plant = next(n for n in self.nodes if n.role == 'plant').executable
         failure = None
+        # ADMT_ROS_NO_START_GATE=1: no start gate (for bench_graph's side-by-side start-up figures)
+        gated = not os.environ.get('ADMT_ROS_NO_START_GATE')
 
         def start(ns):
             pf = write_params_file(tmp / f'{ns.executable}.yaml', ns.name, ns.parameters)
@@ -778,12 +780,13 @@ class _Subprocess(_Run):
             logs[ns.executable] = log
             seen[ns.executable] = 0
             procs[ns.executable] = subprocess.Popen(node_command(ns.executable) + node_args(ns, pf),
-                                                    env=dict(env, **{graph_mod.START_GATE_ENV: '1'}), stdout=log,
-                                                    stderr=subprocess.STDOUT, stdin=subprocess.PIPE)
+                                                    env=dict(env, **{graph_mod.START_GATE_ENV: '1'}) if gated else env,
+                                                    stdout=log, stderr=subprocess.STDOUT,
+                                                    stdin=subprocess.PIPE if gated else subprocess.DEVNULL)
 
         def release():
             """Open the start gates (ros/node_util.start_gate): the nodes join the graph now."""
-            for p in procs.values():
+            for p in procs.values() if gated else ():
                 with contextlib.suppress(OSError):      # a node that died meanwhile: poll() names it
                     p.stdin.write(b'go\n')
                     p.stdin.close()
@@ -817,13 +820,20 @@ class _Subprocess(_Run):
             # the nodes first, held at their start gates: they import and load their kernels (the
             # CPU-bound part of a start) while this process builds the graph and checks the domain
             # for a foreign graph; they join the graph once that check has passed
-            for ns in self.nodes:
-                start(ns)
-            self._open()
-            opened = time.monotonic()
-            spec = self._build()
-            self._precheck(since=opened)
-            release()
+            if gated:
+                for ns in self.nodes:
+                    start(ns)
+                self._open()
+                opened = time.monotonic()
+                spec = self._build()
+                self._precheck(since=opened)
+                release()
+            else:                       # the order before the gate (bench_graph's comparison)
+                self._open()
+                self._precheck()
+                for ns in self.nodes:
+                    start(ns)
+                spec = self._build()
             self.t0_node = time.monotonic()
             timer = self.node.create_timer(0.1, poll)
             deadline = time.monotonic() + self.timeout

@@ -176,7 +176,7 @@ def _time_cmd(code: str) -> float:
     return time.perf_counter() - t
 
 
-def startup(reps: int) -> dict:
+def startup(reps: int, gates=('on',)) -> dict:
     from admt_ros.harness import run_scenario
     parts = {
         'python_bare_s': 'pass',
@@ -205,20 +205,26 @@ def startup(reps: int) -> dict:
                 v = _time_cmd(code)
             out[key] = min(out.get(key, 1e9), v)
         out['discovery_match_s'] = min(out.get('discovery_match_s', 1e9), discovery())
-        su = cli_startup()
-        for key in ('startup_s', 'harness_startup_s'):
-            k2 = 'run_two_nodes_to_first_step_s' if key == 'startup_s' else 'harness_start_to_first_step_s'
-            out[k2] = min(out.get(k2, 1e9), su[key])
+        for gate in gates:                          # interleaved
+            su = cli_startup(gate)
+            tag = '' if gate == 'on' else '_start_gate_off'
+            for key in ('startup_s', 'harness_startup_s'):
+                k2 = ('run_two_nodes_to_first_step_s' if key == 'startup_s' else 'harness_start_to_first_step_s') + tag
+                out[k2] = min(out.get(k2, 1e9), su[key])
+                out.setdefault(k2 + '_runs', []).append(su[key])
     out['goal_run_to_first_step_s'] = 1.5
     out['startup_definition'] = ('run_two_nodes_to_first_step_s: `admt-ros run continuum_circle_smbsc --json` as a '
                                  "process, its start to the plant's first step: the `startup_s` of run --json")
     return out
 
 
-def cli_startup() -> dict:
+def cli_startup(gate: str = 'on') -> dict:
     """`admt-ros run continuum_circle_smbsc --duration 0.01 --json`: its startup_s and harness_startup_s
-    (the command picks a free domain itself)."""
+    (the command picks a free domain itself); ``gate`` 'off': without the start gate
+    (ADMT_ROS_NO_START_GATE=1: the domain check first, then the nodes start)."""
     env = {k: v for k, v in os.environ.items() if k != 'ROS_DOMAIN_ID'}
+    if gate == 'off':
+        env['ADMT_ROS_NO_START_GATE'] = '1'
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / 'run.json'
         cmd = [sys.executable, '-c', 'import sys; from admt_ros.cli import main; sys.exit(main())', 'run',
@@ -358,56 +364,70 @@ def _children_cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def _run_record(s, duration, command_wait):
+def _run_record(s, duration, command_wait, record_with='nodes'):
     """One realtime --record run of scenario s; (result, CPU seconds of the graph's processes)."""
     from admt_ros.harness import run_scenario
     with tempfile.TemporaryDirectory() as tmp:
         c0 = _children_cpu_s()
         res = run_scenario(s, mode='subprocess', duration=duration, time_mode='realtime', record_dir=Path(tmp) / 'bag',
-                           plant_params=None if command_wait is None else {'command_wait': command_wait})
+                           plant_params=None if command_wait is None else {'command_wait': command_wait},
+                           record_with=record_with)
         return res, _children_cpu_s() - c0
 
 
-def realtime(duration: float, names=None, command_wait=None, short=0.1) -> dict:
+def realtime(duration: float, names=None, command_wait=None, short=0.1, variants=('nodes',),
+             floor=None) -> dict:
     """Every scenario (or ``names``) in realtime with --record, and the graph's CPU per simulated
     second: the CPU time of the graph's processes (plant, controller, recorder: the bench's
     children, from getrusage) of the ``duration`` run less that of a ``short`` run of the same
     graph (the lesser of one right before and one right after it: start-up and shutdown cancel),
-    over the simulated time between them."""
+    over the simulated time between them. ``variants``: the ``record_with`` ways, run one after
+    the other for each scenario (interleaved); with more than one, each scenario's entry holds
+    one result per variant. ``floor``: the platform's paced late steps per second, measured in
+    the same run: the goal allows late steps after the grace up to twice it."""
     from admt_ros.core import scenario as scn
     out = {}
     for name in names or scn.list_scenarios():
         s = scn.load(name)
-        load0 = _load()
-        d = min(duration, s.duration)
-        try:
-            # short runs before and after: the lesser (a first run may compile kernels into the cache)
-            rs, cpu_short = _run_record(s, min(short, d / 2), command_wait)
-            res, cpu = _run_record(s, d, command_wait)
-            rs2, cpu_short2 = _run_record(s, min(short, d / 2), command_wait)
-        except Exception as exc:          # noqa: BLE001 - reported, the bench goes on
-            out[name] = {'error': str(exc).splitlines()[0]}
-            continue
-        if cpu_short2 < cpu_short:
-            rs, cpu_short = rs2, cpu_short2
-        ps = res.plant_stats
-        sim = float(res.signals.t[-1]) if len(res.signals) else 0.0
-        sim_short = float(rs.signals.t[-1]) if len(rs.signals) else 0.0
-        cpu_per_sim = (cpu - cpu_short) / (sim - sim_short) if sim > sim_short else None
-        out[name] = {'dt': s.dt, 'real_time_factor': ps.get('real_time_factor'),
-                     'late_steps': ps.get('late_steps'), 'late_steps_after_0.2s': ps.get('late_steps_after_grace'),
-                     'max_lateness_s': ps.get('max_lateness_s'), 'held_commands': ps.get('held_commands'),
-                     'steps': ps.get('steps'), 'lost': {t: list(v) for t, v in res.lost.items()},
-                     'plant_error': (res.plant_error or '').splitlines()[-1:] or None, 'load_1min': load0,
-                     'graph_cpu_s': cpu, 'graph_cpu_s_short_run': cpu_short,
-                     'graph_cpu_per_sim_s': cpu_per_sim,
-                     'plant_cpu_per_sim_s': (ps['cpu_per_step_s'] / s.dt) if ps.get('cpu_per_step_s') else None,
-                     'goal_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
-                                      and ps.get('late_steps_after_grace') == 0 and not res.lost),
-                     'goal_rtf_held_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
-                                               and ps.get('held_commands') == 0 and not res.lost),
-                     'goal_cpu_met': bool(cpu_per_sim is not None and cpu_per_sim <= 1.0)}
+        per = {v: _realtime_one(s, duration, command_wait, short, v, floor) for v in variants}
+        out[name] = per[variants[0]] if len(variants) == 1 else per
     return out
+
+
+def _realtime_one(s, duration, command_wait, short, record_with, floor):
+    load0 = _load()
+    d = min(duration, s.duration)
+    try:
+        # short runs before and after: the lesser (a first run may compile kernels into the cache)
+        rs, cpu_short = _run_record(s, min(short, d / 2), command_wait, record_with)
+        res, cpu = _run_record(s, d, command_wait, record_with)
+        rs2, cpu_short2 = _run_record(s, min(short, d / 2), command_wait, record_with)
+    except Exception as exc:          # noqa: BLE001 - reported, the bench goes on
+        return {'error': str(exc).splitlines()[0]}
+    if cpu_short2 < cpu_short:
+        rs, cpu_short = rs2, cpu_short2
+    ps = res.plant_stats
+    sim = float(res.signals.t[-1]) if len(res.signals) else 0.0
+    sim_short = float(rs.signals.t[-1]) if len(rs.signals) else 0.0
+    cpu_per_sim = (cpu - cpu_short) / (sim - sim_short) if sim > sim_short else None
+    late_g = ps.get('late_steps_after_grace')
+    late_per_s = late_g / max(sim - 0.2, 1e-9) if late_g is not None and sim > 0.2 else None
+    late_ok = (late_per_s is not None and floor is not None and late_per_s <= 2.0 * max(floor, 1.0))
+    return {'record_with': record_with, 'dt': s.dt, 'real_time_factor': ps.get('real_time_factor'),
+                 'late_steps_after_grace_per_s': late_per_s,
+                 'goal_late_within_twice_the_floor': late_ok,
+                 'late_steps': ps.get('late_steps'), 'late_steps_after_0.2s': ps.get('late_steps_after_grace'),
+                 'max_lateness_s': ps.get('max_lateness_s'), 'held_commands': ps.get('held_commands'),
+                 'steps': ps.get('steps'), 'lost': {t: list(v) for t, v in res.lost.items()},
+                 'plant_error': (res.plant_error or '').splitlines()[-1:] or None, 'load_1min': load0,
+                 'graph_cpu_s': cpu, 'graph_cpu_s_short_run': cpu_short,
+                 'graph_cpu_per_sim_s': cpu_per_sim,
+                 'plant_cpu_per_sim_s': (ps['cpu_per_step_s'] / s.dt) if ps.get('cpu_per_step_s') else None,
+                 'goal_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
+                                  and ps.get('late_steps_after_grace') == 0 and not res.lost),
+                 'goal_rtf_held_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
+                                           and ps.get('held_commands') == 0 and not res.lost),
+                 'goal_cpu_met': bool(cpu_per_sim is not None and cpu_per_sim <= 1.0)}
 
 
 def main():
@@ -422,6 +442,12 @@ def main():
     ap.add_argument('--realtime-duration', type=float, default=2.0)
     ap.add_argument('--skip-realtime', action='store_true')
     ap.add_argument('--scenarios', default='', help='comma-separated realtime scenarios (default: all)')
+    ap.add_argument('--record-with', default='nodes',
+                    help="realtime runs: comma-separated ways of recording, interleaved per scenario "
+                         "(nodes: the nodes write their topics, the default of run --record; recorder: the old way)")
+    ap.add_argument('--start-gate', default='on',
+                    help="start-up runs: comma-separated on/off, interleaved (off: the harness's pre-gate order, "
+                         "for the comparison; ADMT_ROS_NO_START_GATE=1)")
     ap.add_argument('--command-wait', type=float, default=None,
                     help="realtime runs: the plant's command_wait (default: the node's, 5 periods)")
     ap.add_argument('--peer', choices=('ping', 'ping_model', 'pong', 'cost_pub', 'cost_sub'), help=argparse.SUPPRESS)
@@ -462,13 +488,14 @@ def main():
                            'median_paired_ratio_to_pingpong_model': statistics.median(model_ratios)}
         print(json.dumps({'lockstep': out['lockstep']}), file=sys.stderr, flush=True)   # kept if a later part fails
     if not a.skip_startup:
-        out['startup'] = startup(a.reps)
+        out['startup'] = startup(a.reps, gates=tuple(a.start_gate.split(',')))
     if not a.skip_publish_cost:
         out['publish_cost'] = publish_cost(a.seconds, a.reps)
     out['platform'] = platform(a.seconds)
     if not a.skip_realtime:
         out['realtime_record'] = realtime(a.realtime_duration, [n for n in a.scenarios.split(',') if n] or None,
-                                          a.command_wait)
+                                          a.command_wait, variants=tuple(a.record_with.split(',')),
+                                          floor=out['platform']['paced_late_steps_per_s'])
         out['realtime_record_command_wait'] = a.command_wait if a.command_wait is not None else 'node default (5)'
     out['load_1min_after'] = _load()
     print(json.dumps(out, indent=2))
