@@ -460,6 +460,15 @@ def test_compiled_ik_and_rehab_reference_agree_with_python_to_1e_12():
         _assert_same((new[0], new[1].q if new[0] == 'ok' else new[1]), (old[0], old[1].q if old[0] == 'ok' else old[1]))
         kinds.add(new[0])
     assert kinds == {'ok', 'ParameterError'}
+    # the start-up check screened by one compiled loop stops where the sample-by-sample check does
+    from admt_ros.models.prr3 import _SliderReference
+    for params, t_end in (({'amplitude': 1.2}, 6.3), ({'height': 0.7}, 1.0), ({'amplitude': 0.8, 'omega': 3.0}, 3.0),
+                          ({'singular_cond': 60.0}, 12.6)):
+        plant = Prr3Robot(singular_cond=params.pop('singular_cond')) if 'singular_cond' in params else robot
+        r2 = RehabReference(plant, **params)
+        new, old = _outcome(r2.check, t_end), _outcome(_SliderReference.check, r2, t_end)
+        assert new == old and new[0] == 'ParameterError', (params, new, old)
+    RehabReference(robot).check(12.6)
     kind, msg = _outcome(ref, 4.0)
     assert kind == 'ParameterError' and msg.startswith("parameter 'amplitude': reference unreachable at t=4.0000 s")
     assert 'leg ' in msg and 'needs sin(alpha_' in msg

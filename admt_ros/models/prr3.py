@@ -661,6 +661,17 @@ class RehabReference(_SliderReference):
             sdd[i] = sgn * zdd + ta * ydd + yd * yd / (l * ca ** 3)
         return q, s, sd, sdd
 
+    def check(self, t_end):
+        """:meth:`_SliderReference.check` with the samples screened in one compiled loop
+        (K.rehab_first_bad); the Python check runs from the first sample it flags, and raises there."""
+        n = max(int(math.ceil(t_end / self.check_dt)), 1)
+        ts = np.linspace(0.0, t_end, n + 1)
+        p, pl = self.params, self.plant
+        k = K.rehab_first_bad(ts, float(p['amplitude']), float(p['omega']), float(p['phase']), float(p['height']),
+                              float(p['z']), pl.prm, pl.branches, float(pl.params['singular_cond']))
+        for t in ts[k:]:
+            self._sample_checked(float(t))
+
     def _sample_checked(self, t):
         q, s, sd, sdd = self._solve(t)
         try:

@@ -681,3 +681,17 @@ def rehab_reference(t, amp, omega, phase, height, zc, prm, branches):
         sdd[i] = sgn * zdd + ta * ydd + yd * yd / (l * math.pow(ca, 3.0))
     pose = world_pose(q)
     return 0, q, s, sd, sdd, pose
+
+
+@njit(cache=True)
+def rehab_first_bad(ts, amp, omega, phase, height, zc, prm, branches, singular_cond):
+    """Index of the first t in ts where RehabReference's start-up check fails (a leg cannot
+    reach, or Prr3Robot.check_configuration's tests on the IK configuration), len(ts) if none."""
+    for k in range(ts.shape[0]):
+        bad, q, s, sd, sdd, pose = rehab_reference(ts[k], amp, omega, phase, height, zc, prm, branches)
+        if bad:
+            return k
+        cond, lo, hi = conditioning(q, prm)
+        if not np.isfinite(cond) or cond > singular_cond or not lo > 1e-9 * max(hi, 1e-300):
+            return k
+    return ts.shape[0]
