@@ -6,13 +6,19 @@
   sets/rules/universe, in this process, interleaved, best of N: µs per call (wall and CPU) and
   the ratios (goal: scikit-fuzzy >= 2000x the compiled engine);
 * batch real-time factor of the 3PRR closed loop at 1 kHz (fuzzy, SMBSC, FL on the
-  rehabilitation scenario), and the plant step alone.
+  rehabilitation scenario), and the plant step alone;
+* the per-call cost of the compiled per-step path against the Python path it replaced (kept as
+  the reference the tests compare with): Prr3Robot.step vs step_reference, outputs vs
+  outputs_reference, RehabReference.__call__ vs call_reference; wall and CPU µs per call,
+  interleaved, best of N rounds; the first calls (numba cache load, or compile when cold)
+  reported apart.
 
-Run: .venv/bin/python bench/bench_prr3.py
+Run: .venv/bin/python bench/bench_prr3.py [--sections per_call fuzzy closed_loop]
 """
 from __future__ import annotations
 
 import json
+import os
 import platform
 import time
 import warnings
@@ -156,14 +162,76 @@ def bench_closed_loop(duration=4.0):
     return out
 
 
-def main():
+def bench_per_call(rounds=7, n=400):
+    """Compiled per-step path against the Python reference path, one after the other in every
+    round (interleaved), best of ``rounds``. The steps follow a chain from the initial state held
+    by the static slider forces (each step starts from the previous result, as in the plant node;
+    the chain restarts every ``n`` steps), so the signature memo is used as in a run."""
+    first = {}
+    t = time.perf_counter()
+    from admt_ros.models.prr3 import Prr3Robot, RehabReference
+    first['import_s'] = time.perf_counter() - t
+    t = time.perf_counter()
+    r = Prr3Robot()
+    first['construct_s (loads K.inverse_kinematics)'] = time.perf_counter() - t
+    x0 = r.initial_state()
+    _, _, rhs = r.reduced_model(x0[:12], np.zeros(3))
+    u = -rhs                      # the static slider forces that hold the initial pose
+    ref = RehabReference(r)
+    calls = {'step': lambda x, k: r.step(k * 1e-3, x, u, 1e-3),
+             'step_reference': lambda x, k: r.step_reference(k * 1e-3, x, u, 1e-3),
+             'outputs': lambda x, k: (r.outputs(k * 1e-3, x), x)[1],
+             'outputs_reference': lambda x, k: (r.outputs_reference(k * 1e-3, x), x)[1],
+             'reference': lambda x, k: (ref(k * 1e-3), x)[1],
+             'reference_python': lambda x, k: (ref.call_reference(k * 1e-3), x)[1]}
+    for name, fn in calls.items():            # first call of each, apart (cache load or compile)
+        t = time.perf_counter()
+        fn(x0.copy(), 0)
+        first[name + '_s'] = time.perf_counter() - t
+    wall = {k: np.inf for k in calls}
+    cpu = {k: np.inf for k in calls}
+    for _ in range(rounds):
+        for name, fn in calls.items():
+            x = x0.copy()
+            t, p = time.perf_counter(), time.process_time()
+            for k in range(n):
+                x = fn(x, k)
+            wall[name] = min(wall[name], (time.perf_counter() - t) / n)
+            cpu[name] = min(cpu[name], (time.process_time() - p) / n)
+    # the RK4 alone, the floor of a step
+    q, v = x0[:12].copy(), x0[12:].copy()
+    from admt_ros.models import prr3_kernels as K
+    rk = np.inf
+    for _ in range(rounds):
+        p = time.process_time()
+        for _ in range(n):
+            K.rk4_steps(q, v, u, r._zero3, 0.0, r.prm, 1e-3, 1, r.params['projection_tol'])
+        rk = min(rk, (time.process_time() - p) / n)
+    out = {name: {'us_per_call': wall[name] * 1e6, 'cpu_us_per_call': cpu[name] * 1e6} for name in calls}
+    for new, old in (('step', 'step_reference'), ('outputs', 'outputs_reference'), ('reference', 'reference_python')):
+        out[f'{old}_over_{new}'] = cpu[old] / cpu[new]
+    out.update({'rk4_steps_alone_cpu_us': rk * 1e6, 'first_call_s': first, 'rounds': rounds, 'calls_per_round': n,
+                'load_average_1_5_15': list(os.getloadavg())})
+    return out
+
+
+def main(argv=None):
+    import argparse
+    ap = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    ap.add_argument('--sections', nargs='+', choices=('per_call', 'fuzzy', 'closed_loop'),
+                    default=['per_call', 'fuzzy', 'closed_loop'])
+    args = ap.parse_args(argv)
+    res = {'benchmark': 'prr3', 'python': platform.python_version(), 'machine': platform.machine()}
+    if 'per_call' in args.sections:          # first: its first calls are this process's first
+        res['per_call_compiled_vs_python'] = bench_per_call()
     t0 = time.perf_counter()
     from admt_ros.models.prr3 import Prr3Robot
     Prr3Robot().step(0.0, Prr3Robot().initial_state(), np.zeros(3), 1e-3)
-    warm = time.perf_counter() - t0
-    res = {'benchmark': 'prr3', 'python': platform.python_version(), 'machine': platform.machine(),
-           'import_and_numba_load_s': warm, 'fuzzy_eval_3_joints': bench_fuzzy(),
-           'closed_loop_1khz': bench_closed_loop()}
+    res['import_and_numba_load_s'] = time.perf_counter() - t0
+    if 'fuzzy' in args.sections:
+        res['fuzzy_eval_3_joints'] = bench_fuzzy()
+    if 'closed_loop' in args.sections:
+        res['closed_loop_1khz'] = bench_closed_loop()
     print(json.dumps(res, indent=2))
 
 
