@@ -9,7 +9,8 @@
   rehabilitation scenario), and the plant step alone;
 * the per-call cost of the compiled per-step path against the Python path it replaced (kept as
   the reference the tests compare with): Prr3Robot.step vs step_reference, outputs vs
-  outputs_reference, RehabReference.__call__ vs call_reference; wall and CPU µs per call,
+  outputs_reference, RehabReference.__call__ vs call_reference, Prr3JointDynamics.mass_and_bias
+  vs mass_and_bias_reference; wall and CPU µs per call,
   interleaved, best of N rounds; the first calls (numba cache load, or compile when cold)
   reported apart.
 
@@ -178,12 +179,16 @@ def bench_per_call(rounds=7, n=400):
     _, _, rhs = r.reduced_model(x0[:12], np.zeros(3))
     u = -rhs                      # the static slider forces that hold the initial pose
     ref = RehabReference(r)
+    jd, jd_py = r.joint_dynamics(), r.joint_dynamics()
     calls = {'step': lambda x, k: r.step(k * 1e-3, x, u, 1e-3),
              'step_reference': lambda x, k: r.step_reference(k * 1e-3, x, u, 1e-3),
              'outputs': lambda x, k: (r.outputs(k * 1e-3, x), x)[1],
              'outputs_reference': lambda x, k: (r.outputs_reference(k * 1e-3, x), x)[1],
              'reference': lambda x, k: (ref(k * 1e-3), x)[1],
-             'reference_python': lambda x, k: (ref.call_reference(k * 1e-3), x)[1]}
+             'reference_python': lambda x, k: (ref.call_reference(k * 1e-3), x)[1],
+             # the SMBSC / FL model: FK warm-started at the last call, then S^T M S and the bias
+             'mass_and_bias': lambda x, k: (jd.mass_and_bias(x[9:12], x[12:]), x)[1],
+             'mass_and_bias_reference': lambda x, k: (jd_py.mass_and_bias_reference(x[9:12], x[12:]), x)[1]}
     for name, fn in calls.items():            # first call of each, apart (cache load or compile)
         t = time.perf_counter()
         fn(x0.copy(), 0)
@@ -208,7 +213,8 @@ def bench_per_call(rounds=7, n=400):
             K.rk4_steps(q, v, u, r._zero3, 0.0, r.prm, 1e-3, 1, r.params['projection_tol'])
         rk = min(rk, (time.process_time() - p) / n)
     out = {name: {'us_per_call': wall[name] * 1e6, 'cpu_us_per_call': cpu[name] * 1e6} for name in calls}
-    for new, old in (('step', 'step_reference'), ('outputs', 'outputs_reference'), ('reference', 'reference_python')):
+    for new, old in (('step', 'step_reference'), ('outputs', 'outputs_reference'), ('reference', 'reference_python'),
+                     ('mass_and_bias', 'mass_and_bias_reference')):
         out[f'{old}_over_{new}'] = cpu[old] / cpu[new]
     out.update({'rk4_steps_alone_cpu_us': rk * 1e6, 'first_call_s': first, 'rounds': rounds, 'calls_per_round': n,
                 'load_average_1_5_15': list(os.getloadavg())})

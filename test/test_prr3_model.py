@@ -224,6 +224,27 @@ def test_impulse_and_equivalent_short_pulse_agree():
     np.testing.assert_allclose(vi, vp, atol=2e-3 * np.max(np.abs(vi - v0)) + 1e-6)
 
 
+def test_compiled_joint_dynamics_equals_the_python_path():
+    """Prr3JointDynamics.mass_and_bias (one kernel call, FK warm-started) against the Python FK and
+    reduced model, bit for bit, along a path, after a jump the warm start cannot follow, and where
+    no assembly exists (the same ModelError)."""
+    r = Prr3Robot()
+    new_jd, old_jd = r.joint_dynamics(), r.joint_dynamics()
+    ref = RehabReference(r)
+    for t in np.linspace(0.0, 6.3, 200):
+        smp = ref(float(t))
+        for a, b in zip(new_jd.mass_and_bias(smp.q, smp.qd), old_jd.mass_and_bias_reference(smp.q, smp.qd)):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_array_equal(new_jd._q, old_jd._q)
+    far = r.inverse_kinematics(-0.35, 0.0, 0.1)[9:12]     # the other side of a singularity: FK re-seeds
+    v = np.array([0.1, -0.2, 0.05])
+    for a, b in zip(new_jd.mass_and_bias(far, v), old_jd.mass_and_bias_reference(far, v)):
+        np.testing.assert_array_equal(a, b)
+    for bad in ([0.25, 0.0, 1.5], [-0.05, 0.6, -0.3]):
+        assert _outcome(new_jd.mass_and_bias, bad, v) == _outcome(old_jd.mass_and_bias_reference, bad, v)
+        assert _outcome(new_jd.mass_and_bias, bad, v)[0] == 'ModelError'
+
+
 def test_joint_dynamics_reproduces_plant_acceleration(robot):
     jd = Prr3Robot().joint_dynamics()
     r = Prr3Robot()
@@ -385,6 +406,9 @@ def test_compiled_paths_follow_the_python_reference_bit_for_bit(name):
             plant, ctrl, ref = scn.build(s)
             if python:
                 plant.step, plant.outputs, ref = plant.step_reference, plant.outputs_reference, ref.call_reference
+                model = getattr(ctrl, 'model', None)
+                if model is not None:       # SMBSC, FL: the reduced model S^T M S from the sliders
+                    model.mass_and_bias = model.mass_and_bias_reference
             runs.append(simulate(plant, ctrl, ref, duration=0.3, dt=s.dt))
         new, old = runs
         assert new.error is None and old.error is None

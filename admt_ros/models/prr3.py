@@ -562,6 +562,19 @@ class Prr3JointDynamics(JointDynamics):
         return self._q
 
     def mass_and_bias(self, q, qd):
+        """One compiled call (K.joint_mass_and_bias) warm-started at the last configuration; the
+        Python path (:meth:`mass_and_bias_reference`) where that Newton fails or the shapes are wrong."""
+        s, v = _carray(q), _carray(qd)
+        if s.shape == (3,) and v.shape == (3,):
+            ok, qf, M, h = K.joint_mass_and_bias(s, v, self._q, self.robot.prm, 1e-13)
+            if ok:
+                self._q = qf
+                return M, h
+        return self.mass_and_bias_reference(q, qd)
+
+    def mass_and_bias_reference(self, q, qd):
+        """FK (:meth:`Prr3Robot.forward_kinematics`, falling back to the closed-form seed) and
+        :meth:`Prr3Robot.reduced_model` in Python: the reference :meth:`mass_and_bias` is tested against."""
         qf = self._full(q)
         _, Mr, rhs = self.robot.reduced_model(qf, np.asarray(qd, float))
         return 0.5 * (Mr + Mr.T), -rhs

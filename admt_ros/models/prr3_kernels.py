@@ -695,3 +695,19 @@ def rehab_first_bad(ts, amp, omega, phase, height, zc, prm, branches, singular_c
         if not np.isfinite(cond) or cond > singular_cond or not lo > 1e-9 * max(hi, 1e-300):
             return k
     return ts.shape[0]
+
+
+@njit(cache=True)
+def joint_mass_and_bias(s, v, guess, prm, tol):
+    """Prr3JointDynamics.mass_and_bias in one call: the FK Newton from ``guess`` (30 iterations,
+    accepted at residual <= 10 tol), then (S^T M S symmetrised, -rhs) with no slider force.
+    Returns (ok, q, M, h); not ok where the Newton from the guess did not converge."""
+    q = guess.copy()
+    q[9:12] = s
+    q, res, it = project(q, prm, tol, 30)
+    if not (res <= tol * 10):
+        return False, q, np.zeros((3, 3)), np.zeros(3)
+    z3 = np.zeros(3)
+    Q = generalized_force(q, z3, z3, 0.0, prm)
+    qd, Mr, rhs = reduced(q, v, prm, Q)
+    return True, q, 0.5 * (Mr + Mr.T), -rhs
