@@ -828,6 +828,11 @@ class _Subprocess(_Run):
                 spec = self._build()
                 self._precheck(since=opened)
                 release()
+                # the domain was checked before any node joined: subscribe now (the plant and the
+                # controller wait for this /diagnostics subscription), not once discovery has shown
+                # every node of the graph (0.3-0.5 s later; the ungated order still does that)
+                self.observer = _Observer(self.node, spec, list(spec.topics) if self.collect == 'all'
+                                          else ['/diagnostics'])
             else:                       # the order before the gate (bench_graph's comparison)
                 self._open()
                 self._precheck()
