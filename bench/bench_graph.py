@@ -423,8 +423,10 @@ def _realtime_one(s, duration, command_wait, short, record_with, floor):
                  'graph_cpu_s': cpu, 'graph_cpu_s_short_run': cpu_short,
                  'graph_cpu_per_sim_s': cpu_per_sim,
                  'plant_cpu_per_sim_s': (ps['cpu_per_step_s'] / s.dt) if ps.get('cpu_per_step_s') else None,
+                 # the goal: rtf >= 0.98, 0 held commands, nothing lost and late steps after
+                 # the grace within twice the platform's own paced floor measured in the same run
                  'goal_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
-                                  and ps.get('late_steps_after_grace') == 0 and not res.lost),
+                                  and not ps.get('held_commands') and late_ok and not res.lost),
                  'goal_rtf_held_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
                                            and ps.get('held_commands') == 0 and not res.lost),
                  'goal_cpu_met': bool(cpu_per_sim is not None and cpu_per_sim <= 1.0)}
