@@ -28,8 +28,8 @@ from ..core.node_params import CONTROLLER_NODE_PARAMS
 from ..core.params import Param, ParameterError, validate
 from ..core.scenario import controller_model_params
 from . import msgs
-from .node_util import (JitNotice, NameGuard, Throttle, declare, kind_main, params_result, prewarm_plant,
-                        refuse_undeclared)
+from .node_util import (JitNotice, NameGuard, Throttle, close_tap, declare, kind_main, params_result,
+                        prewarm_plant, refuse_undeclared)
 
 
 def plant_from_args(args, node_name: str, default: str = 'continuum') -> str:
@@ -337,13 +337,7 @@ class ControllerNode(Node):
         self._close_tap()
 
     def _close_tap(self):
-        """Drain and seal this node's bag (record.dir) once; log what it wrote per topic."""
-        if self._tap is None or self._tap_summary is not None:
-            return self._tap_summary
-        from ..bag.tap import format_summary
-        s = self._tap_summary = self._tap.close()
-        (self.get_logger().error if s['error'] else self.get_logger().info)(f'record.dir: {format_summary(s)}')
-        return s
+        return close_tap(self)
 
     _closed = False
 

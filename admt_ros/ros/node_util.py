@@ -564,6 +564,18 @@ def open_tap(node, directory: str, publishers, encoders=None):
         raise ParameterError('record.dir', str(exc)) from None
 
 
+def close_tap(node):
+    """Drain and seal a node's own bag (``record.dir``: ``node._tap``) once; log what it wrote
+    per topic (an ERROR line with the NOT RECORDED counts after a failed write). The summary,
+    also kept in ``node._tap_summary``; None without a tap."""
+    if node._tap is None or node._tap_summary is not None:
+        return node._tap_summary
+    from ..bag.tap import format_summary
+    s = node._tap_summary = node._tap.close()
+    (node.get_logger().error if s['error'] else node.get_logger().info)(f'record.dir: {format_summary(s)}')
+    return s
+
+
 def cdr_encoder(type_name: str):
     """Message object -> the exact CDR bytes a raw subscription receives (zero padding;
     rclpy's serialize_message leaves uninitialised bytes at the end on these wheels)."""

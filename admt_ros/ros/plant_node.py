@@ -48,8 +48,8 @@ from ..core.node_params import PLANT_NODE_PARAMS, PLANT_RUNTIME
 from ..core.params import ParameterError, coerce, validate
 from ..core.sim import dt_to_ns
 from . import msgs
-from .node_util import (JitNotice, NameGuard, Throttle, declare, kind_main, params_result, prewarm_plant,
-                        refuse_undeclared)
+from .node_util import (JitNotice, NameGuard, Throttle, close_tap, declare, kind_main, params_result,
+                        prewarm_plant, refuse_undeclared)
 from .stepping import (COUNTS, IMPERSONATED_EXIT, REALTIME_GRACE_S, AnswerWatch, Stepper,  # noqa: F401
                        gid_hex)  # (REALTIME_GRACE_S: re-exported)
 #: wall time a publisher of effort_command without ~/ready is given to match before it is bound
@@ -635,13 +635,7 @@ class PlantNode(Node):
         self.get_logger().info(f'stopped ({was}, by SIGINT/SIGTERM) at t = {self.t_ns * 1e-9:.6g} s: {self._summary()}')
 
     def _close_tap(self):
-        """Drain and seal this node's bag (record.dir) once; log what it wrote per topic."""
-        if self._tap is None or self._tap_summary is not None:
-            return self._tap_summary
-        from ..bag.tap import format_summary
-        s = self._tap_summary = self._tap.close()
-        (self.get_logger().error if s['error'] else self.get_logger().info)(f'record.dir: {format_summary(s)}')
-        return s
+        return close_tap(self)
 
     def _fail(self, text, code=3):
         self.error = text
