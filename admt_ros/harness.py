@@ -58,6 +58,9 @@ _OUTER = {}                 # the environment before the outermost held domain s
 DISCOVERY_SETTLE_S = 1.0
 #: wall time the harness watches discovery before it starts any node (_precheck)
 PRECHECK_S = 0.5
+#: a pooled ROS_DOMAIN_ID released this recently is reused only when no other is free (a killed
+#: participant stays discovered until its lease, 20 s in Fast DDS, runs out)
+DOMAIN_QUARANTINE_S = 25.0
 #: a plant process still alive this long after its final /diagnostics status is stopped (SIGTERM,
 #: then SIGKILL) and the run says so (``plant_exit_stuck_s``); the results are complete by then
 PLANT_EXIT_GRACE_S = 15.0
@@ -182,25 +185,47 @@ def ros_domain(domain_id: int | None = None):
             with _domain_env(ids[0]):
                 yield ids[0]
             return
-    for i in ids:
-        try:
-            f = open(LOCK_DIR / f'{i}.lock', 'w')
-        except OSError:         # another user's lock file (a shared /tmp): theirs
-            continue
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.close()
-            continue
-        _HELD.add(i)
-        try:
-            with _domain_env(i):
-                yield i
-        finally:
-            _HELD.discard(i)
-            fcntl.flock(f, fcntl.LOCK_UN)
-            f.close()
-        return
+    # a domain released less than DOMAIN_QUARANTINE_S ago is taken only when no other is free:
+    # the participants of a node killed there (kill -9, a test's SIGKILL) stay in its discovery
+    # until their lease runs out (Fast DDS: 20 s), and a run started meanwhile sees them as a
+    # foreign graph (it did: /analysis_node, /bag_player on a reused domain, with two burners)
+    resting = []
+    for attempt in (0, 1):
+        for i in (ids if attempt == 0 else [i for _, i in sorted(resting)]):
+            try:
+                f = open(LOCK_DIR / f'{i}.lock', 'a+')
+            except OSError:         # another user's lock file (a shared /tmp): theirs
+                continue
+            try:
+                fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                f.close()
+                continue
+            if attempt == 0 and domain_id is None:
+                f.seek(0)
+                try:
+                    released = float(f.read().strip() or 0.0)
+                except ValueError:
+                    released = 0.0
+                if time.time() - released < DOMAIN_QUARANTINE_S:
+                    resting.append((released, i))
+                    fcntl.flock(f, fcntl.LOCK_UN)
+                    f.close()
+                    continue
+            _HELD.add(i)
+            try:
+                with _domain_env(i):
+                    yield i
+            finally:
+                _HELD.discard(i)
+                with contextlib.suppress(OSError):
+                    f.seek(0)
+                    f.truncate()
+                    f.write(f'{time.time():.3f}\n')
+                    f.flush()
+                fcntl.flock(f, fcntl.LOCK_UN)
+                f.close()
+            return
     raise RuntimeError(f'ROS_DOMAIN_ID {domain_id} is in use by another harness run' if domain_id is not None
                        else f'no free ROS_DOMAIN_ID in {pool.start}..{pool.stop - 1} (the pool: '
                        '$ADMT_ROS_DOMAIN_BASE or $ROS_DOMAIN_ID, and $ADMT_ROS_DOMAIN_POOL)')

@@ -36,3 +36,18 @@ def test_ros_domain_draws_from_the_pool_and_a_nested_draw_keeps_the_users_base(m
         with ros_domain() as b:
             assert 90 <= b < 102 and b != a
     assert os.environ['ROS_DOMAIN_ID'] == '90'
+
+
+def test_a_just_released_domain_rests_while_another_is_free(monkeypatch, tmp_path):
+    """A killed node's participant stays discovered until its lease runs out (20 s): a domain
+    released moments ago is taken only when no other is free, then the longest-resting one."""
+    from admt_ros import harness
+    monkeypatch.setattr(harness, 'LOCK_DIR', tmp_path)    # no state from earlier runs
+    monkeypatch.setenv('ADMT_ROS_DOMAIN_BASE', '230')
+    monkeypatch.setenv('ADMT_ROS_DOMAIN_POOL', '2')
+    with ros_domain() as a:
+        pass
+    with ros_domain() as b:
+        assert b != a                   # a rests
+    with ros_domain() as c:
+        assert c == a                   # both rest: the one released first

@@ -120,6 +120,8 @@ PLAN = [
     {'op': 'mark', 'name': 'ros2'},
     {'op': 'wait_file', 'path': '{ros2_done}'},
     {'op': 'set_params', 'params': [{'name': K1, 'value': 25.0, 'type': 'float64'}]},
+    # before the resume request: states of the resumed run can reach the client before its answer
+    {'op': 'mark', 'name': 'resuming'},
     {'op': 'call', 'service': f'{PLANT}/pause', 'request': b64(b'\x00\x01\x00\x00\x00')},
     {'op': 'mark', 'name': 'resumed'},
     {'op': 'wait_messages', 'topic': f'{NS}/joint_states', 'more': 300},
@@ -249,8 +251,9 @@ def test_pause_then_step_through_the_view(live):
     t0, t1 = map(float, re.match(r'stepped from t = (\S+) s to t = (\S+) s', step.message).groups())
     assert t0 == pytest.approx(t_pause) and t1 == pytest.approx(t_pause + 0.001)
     marks = {e['name']: i for i, e in enumerate(ev) if e['ev'] == 'mark'}
-    paused, resumed = marks['paused'], marks['resumed']
-    between = [stamp(dec(base64.b64decode(e['data']))) * 1e-9 for e in ev[paused:resumed]
+    paused, resuming, resumed = marks['paused'], marks['resuming'], marks['resumed']
+    # up to the resume request (not its answer: the resumed plant's first states can come first)
+    between = [stamp(dec(base64.b64decode(e['data']))) * 1e-9 for e in ev[paused:resuming]
                if e['ev'] == 'message' and e['topic'] == f'{NS}/joint_states']
     assert between and max(between) == pytest.approx(t1)       # the one step, and nothing else, while paused
     late = [stamp(dec(base64.b64decode(e['data']))) * 1e-9 for e in ev[resumed:]
