@@ -11,6 +11,39 @@ os.environ.setdefault('FASTRTPS_DEFAULT_PROFILES_FILE',
                       os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'config',
                                    'fastdds_localhost.xml'))
 
+# Nodes a test made and did not destroy keep their context's DDS participant, and their names
+# on the graph, for the rest of this worker's life, even after rclpy.shutdown(context) (an
+# AnalysisNode and a BagPlayer left so were still listed 30 s later): a later test drawing the
+# same domain from the pool then sees a foreign graph (it did: "ROS_DOMAIN_ID 40 already has
+# admt_ros nodes running: /bag_player", beside two CPU burners). Every node is registered here;
+# after each test those whose context was shut down are destroyed.
+import weakref  # noqa: E402
+
+_NODES = weakref.WeakSet()
+try:
+    from rclpy.node import Node as _Node
+
+    _node_init = _Node.__init__
+
+    def _registered_init(self, *args, **kwargs):
+        _node_init(self, *args, **kwargs)
+        _NODES.add(self)
+    _Node.__init__ = _registered_init
+except ImportError:                 # no rclpy: the ROS tests skip themselves
+    pass
+
+
+@pytest.fixture(autouse=True)
+def _destroy_nodes_left_by_the_test():
+    yield
+    for node in list(_NODES):
+        try:
+            if not node.context.ok():
+                _NODES.discard(node)
+                node.destroy_node()
+        except Exception:           # noqa: BLE001 - destroyed already
+            pass
+
 
 @pytest.fixture
 def ros_domain():
