@@ -172,6 +172,18 @@ def _children(pid):
     return out
 
 
+def _recovered_commands(part) -> int:
+    """effort_command messages the reader's recovery finds in a part being written (0 before
+    its first whole chunk)."""
+    if not part.exists():
+        return 0
+    try:
+        r = BagReader(part.parent, verify=True)
+        return sum(1 for m in r.messages() if m.topic == '/continuum/effort_command')
+    except Exception:                   # noqa: BLE001 - not readable yet
+        return 0
+
+
 def test_a_killed_nodes_part_is_merged_with_recovery(tmp_path):
     """`admt-ros run --record` (subprocess mode, the default) with the controller SIGKILLed
     once a whole chunk of its part is on disk: its unsealed part is merged with the reader's
@@ -182,12 +194,12 @@ def test_a_killed_nodes_part_is_merged_with_recovery(tmp_path):
     p = subprocess.Popen([sys.executable, '-m', 'admt_ros.cli', 'run', 'continuum_circle_smbsc', '--duration', '60',
                           '--record', str(bag)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
+        # until the part holds a whole chunk with a command, as the reader's recovery reads it
+        # (its size alone does not say: the header and a chunk reach the disk in several writes,
+        # and a kill between them left a part with no command, beside two CPU burners)
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not (part.exists() and part.stat().st_size > 0):
-            time.sleep(0.02)
-        header = part.stat().st_size           # magic, header, schemas, channels: one write
-        while time.monotonic() < deadline and part.stat().st_size <= header:
-            time.sleep(0.02)                   # then the first whole chunk
+        while time.monotonic() < deadline and _recovered_commands(part) == 0:
+            time.sleep(0.05)
         ctrl = [pid for pid, cmd in _children(p.pid) if 'smbsc_controller' in cmd]
         assert len(ctrl) == 1, _children(p.pid)
         os.kill(ctrl[0], signal.SIGKILL)
