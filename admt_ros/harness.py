@@ -585,8 +585,12 @@ class _Run:
             raise GraphConflict(self.conflict)
         self._watch_command_publishers()
         if self.observer is None and self.spec is not None and mine:
-            topics = list(self.spec.topics) if self.collect == 'all' else ['/diagnostics']
-            self.observer = _Observer(self.node, self.spec, topics)
+            self._subscribe()
+
+    def _subscribe(self):
+        """The harness's observer: every topic of the graph, or /diagnostics only."""
+        self.observer = _Observer(self.node, self.spec, list(self.spec.topics) if self.collect == 'all'
+                                  else ['/diagnostics'])
 
     def _watch_command_publishers(self):
         """Every publisher on <ns>/effort_command that is not the bound controller (a stray,
@@ -598,7 +602,7 @@ class _Run:
             return
         with contextlib.suppress(Exception):
             for i in self.node.get_publishers_info_by_topic(f'{spec.ns}/effort_command'):
-                fqn = f'{i.node_namespace.rstrip("/")}/{i.node_name}'
+                fqn = graph_mod.endpoint_fqn(i)
                 if fqn != spec.controller.fqn and '_NODE_NAME_UNKNOWN_' not in fqn:
                     self.stray_publishers.add(fqn)
 
@@ -856,8 +860,7 @@ class _Subprocess(_Run):
                 # the domain was checked before any node joined: subscribe now (the plant and the
                 # controller wait for this /diagnostics subscription), not once discovery has shown
                 # every node of the graph (0.3-0.5 s later; the ungated order still does that)
-                self.observer = _Observer(self.node, spec, list(spec.topics) if self.collect == 'all'
-                                          else ['/diagnostics'])
+                self._subscribe()
             else:                       # the order before the gate (bench_graph's comparison)
                 self._open()
                 self._precheck()

@@ -123,6 +123,11 @@ def _check_record_with(record_with):
         raise ParameterError('--record-with', f"must be one of {', '.join(RECORD_WITH)} (got {record_with!r})")
 
 
+def endpoint_fqn(info) -> str:
+    """The fully qualified name of the node behind a graph endpoint (rclpy's TopicEndpointInfo)."""
+    return f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+
+
 #: set by the harness for the node processes it spawns (ros/node_util.start_gate): a node imports
 #: its modules and loads its kernels, then waits for ``go`` on stdin before it joins the graph
 START_GATE_ENV = 'ADMT_ROS_START_GATE'

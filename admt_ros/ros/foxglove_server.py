@@ -44,6 +44,7 @@ from rclpy.node import Node
 
 from ..bag import msgdefs
 from ..core import registry
+from ..core.graph import endpoint_fqn
 from ..core.params import Param, ParameterError, validate
 from . import msgs
 from .recorder import declare_params, graph_topics
@@ -266,7 +267,7 @@ class FoxgloveServer(Node):
 
     def _foreign_diagnostics(self):
         me = self.get_fully_qualified_name()
-        return any(f'{i.node_namespace.rstrip("/")}/{i.node_name}' != me
+        return any(endpoint_fqn(i) != me
                    for i in self.get_publishers_info_by_topic(self.pub_diag.topic_name))
 
     def _advertise(self, topic, type_name):
@@ -302,7 +303,7 @@ class FoxgloveServer(Node):
             return
         ns = topic.rsplit('/', 1)[0]
         info = next((i for i in self.get_publishers_info_by_topic(topic) if i.node_name == f'{kind}_plant'), None)
-        fqn = f'{info.node_namespace.rstrip("/")}/{info.node_name}' if info is not None else None
+        fqn = endpoint_fqn(info) if info is not None else None
         from foxglove.channels import FrameTransformsChannel
         ft = ns + FRAMES_SUFFIX
         ch = FrameTransformsChannel(ft, context=self.ctx)

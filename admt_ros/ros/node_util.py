@@ -16,7 +16,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.parameter import Parameter
 
 from ..core import scenario as scn
-from ..core.graph import START_GATE_ENV
+from ..core.graph import START_GATE_ENV, endpoint_fqn
 from ..core.params import Param, ParameterError, unknown_parameter
 
 _ARRAY_TYPES = {'float_array': Parameter.Type.DOUBLE_ARRAY, 'int_array': Parameter.Type.INTEGER_ARRAY,
@@ -262,7 +262,7 @@ class NameGuard:
             infos = self.node.get_publishers_info_by_topic(self._pub.topic_name)
         except Exception:            # noqa: BLE001 - the graph changed meanwhile
             return False
-        mine = [i for i in infos if f'{i.node_namespace.rstrip("/")}/{i.node_name}' == self.fqn]
+        mine = [i for i in infos if endpoint_fqn(i) == self.fqn]
         return len(mine) > 1
 
     def check(self) -> None:

@@ -43,6 +43,7 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from ..core import registry
+from ..core.graph import endpoint_fqn
 from ..core.interfaces import ModelError
 from ..core.node_params import PLANT_NODE_PARAMS, PLANT_RUNTIME
 from ..core.params import ParameterError, coerce, validate
@@ -248,7 +249,7 @@ class PlantNode(Node):
         """Bind the controller (see module doc); returns what is missing, or None when bound."""
         topic = self.sub_cmd.topic_name
         infos = self.get_publishers_info_by_topic(topic)
-        fqns = sorted({_fqn(i) for i in infos})
+        fqns = sorted({endpoint_fqn(i) for i in infos})
         if not fqns:
             return f'a controller publishing {topic}'
         if self.sub_cmd.get_publisher_count() < 1:
@@ -275,7 +276,7 @@ class PlantNode(Node):
                 if c['future'] is None and c['client'].service_is_ready():
                     c['future'] = c['client'].call_async(Trigger.Request())
             elif now - c['seen'] >= settle:
-                subs = {_fqn(i) for i in self.get_subscriptions_info_by_topic(self.pub_js.topic_name)}
+                subs = {endpoint_fqn(i) for i in self.get_subscriptions_info_by_topic(self.pub_js.topic_name)}
                 if fqn in subs:
                     return self._bind(fqn, 'none', infos)
                 if fqn not in self._guard.announced and now - c['seen'] >= UNBOUND_SETTLE_S:
@@ -287,7 +288,7 @@ class PlantNode(Node):
         self._say_hello()
         self.bound = fqn
         # its publisher's GID, as the graph shows it now: every other GID on the topic is somebody else
-        self._bound_gids = frozenset(gid_hex(i.endpoint_gid) for i in infos if _fqn(i) == fqn)
+        self._bound_gids = frozenset(gid_hex(i.endpoint_gid) for i in infos if endpoint_fqn(i) == fqn)
         # our controllers answer each state once (what AnswerWatch relies on); one of another
         # package, bound without the handshake, may send at its own pace: its stamps are not judged
         self._check_answers = how == 'handshake'
@@ -793,7 +794,7 @@ class PlantNode(Node):
         for i in self.get_publishers_info_by_topic(self.sub_cmd.topic_name):
             g = gid_hex(i.endpoint_gid)
             if g not in self._bound_gids:
-                out[g] = _fqn(i)
+                out[g] = endpoint_fqn(i)
         return out
 
     def _watch_publishers(self):
@@ -954,11 +955,6 @@ def main(kind: str, argv=None) -> int:
         ('node parameters', PLANT_NODE_PARAMS, ''),
         (f'{kind} model parameters (read-only)', registry.plant_class(kind).PARAMS, '')],
         prewarm=lambda: prewarm_plant(kind))
-
-
-def _fqn(info) -> str:
-    """The fully qualified node name of a graph endpoint (TopicEndpointInfo)."""
-    return f'{info.node_namespace.rstrip("/")}/{info.node_name}'
 
 
 def _sig(v: float) -> float:
