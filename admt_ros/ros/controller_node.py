@@ -28,7 +28,7 @@ from ..core.node_params import CONTROLLER_NODE_PARAMS
 from ..core.params import Param, ParameterError, validate
 from ..core.scenario import controller_model_params
 from . import msgs
-from .node_util import (JitNotice, NameGuard, Throttle, close_tap, declare, kind_main, params_result,
+from .node_util import (JitNotice, NameGuard, Throttle, close_tap, declare, emit, kind_main, params_result,
                         prewarm_plant, refuse_undeclared)
 
 
@@ -390,8 +390,7 @@ class ControllerNode(Node):
             u = np.zeros_like(u)
         pub = self.published
         tap = self._tap                    # record.dir: every message below also goes to our bag
-        if tap is not None:
-            now = time.time_ns()           # log time = publication time (the recorder's: receipt)
+        now = time.time_ns() if tap is not None else None   # log time = publication time (the recorder's: receipt)
         b = self.cmd_codec.encode(t_ns, (), (), u)
         self.pub_cmd.publish(b)
         pub[self._t_cmd] += 1
@@ -402,21 +401,11 @@ class ControllerNode(Node):
             if self._ref_every_ns:
                 self._next_ref_ns = (t_ns // self._ref_every_ns + 1) * self._ref_every_ns
             if tap is not None or self.pub_ref in live:
-                b = self.ref_fill.fill(t_ns, ref.q, ref.qd, ref.qdd)
-                if self.pub_ref in live:
-                    self.pub_ref.publish(b)
-                    pub[self._t_ref] += 1
-                if tap is not None:
-                    tap.put(self._t_ref, b, now, t_ns)
+                emit(self, self.pub_ref, self.ref_fill.fill(t_ns, ref.q, ref.qd, ref.qdd), now, t_ns)
             for tname, o in ref.task.items():
                 p, filler = self.task_pubs[tname]
                 if tap is not None or p in live:
-                    b = filler.fill(t_ns, o)
-                    if p in live:
-                        p.publish(b)
-                        pub[p.topic_name] += 1
-                    if tap is not None:
-                        tap.put(p.topic_name, b, now, t_ns)
+                    emit(self, p, filler.fill(t_ns, o), now, t_ns)
         self.counts['answered'] += 1
 
     # ------------------------------------------------------------------ parameters

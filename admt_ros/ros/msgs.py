@@ -16,7 +16,6 @@ from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Point, PointStamped, PoseStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import ColorRGBA
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
@@ -369,12 +368,6 @@ def marker_array(specs, t_ns) -> MarkerArray:
         m.color = ColorRGBA(r=float(s.color[0]), g=float(s.color[1]), b=float(s.color[2]), a=float(s.color[3]))
         out.markers.append(m)
     return out
-
-
-def clock_msg(t_ns) -> Clock:
-    c = Clock()
-    set_stamp(c.clock, t_ns)
-    return c
 
 
 def clock_cdr(t_ns) -> bytes:

@@ -564,6 +564,18 @@ def open_tap(node, directory: str, publishers, encoders=None):
         raise ParameterError('record.dir', str(exc)) from None
 
 
+def emit(node, pub, data, log_ns, stamp_ns):
+    """One per-step message of a node that may record its own topics (``record.dir``): published
+    when someone subscribes (``node._live``; counted in ``node.published``), and written to the
+    node's bag part when it has one (``node._tap``; ``log_ns`` the publication wall time,
+    ``stamp_ns`` its header stamp)."""
+    if pub in node._live:
+        pub.publish(data)
+        node.published[pub.topic_name] += 1
+    if node._tap is not None:
+        node._tap.put(pub.topic_name, data, log_ns, stamp_ns)
+
+
 def close_tap(node):
     """Drain and seal a node's own bag (``record.dir``: ``node._tap``) once; log what it wrote
     per topic (an ERROR line with the NOT RECORDED counts after a failed write). The summary,

@@ -49,7 +49,7 @@ from ..core.node_params import PLANT_NODE_PARAMS, PLANT_RUNTIME
 from ..core.params import ParameterError, coerce, validate
 from ..core.sim import dt_to_ns
 from . import msgs
-from .node_util import (JitNotice, NameGuard, Throttle, close_tap, declare, kind_main, params_result,
+from .node_util import (JitNotice, NameGuard, Throttle, close_tap, declare, emit, kind_main, params_result,
                         prewarm_plant, refuse_undeclared)
 from .stepping import (COUNTS, IMPERSONATED_EXIT, REALTIME_GRACE_S, AnswerWatch, Stepper,  # noqa: F401
                        gid_hex)  # (REALTIME_GRACE_S: re-exported)
@@ -440,11 +440,8 @@ class PlantNode(Node):
         due, self._markers_due = self._markers_due, None
         t, t_ns, x, now = due
         arr = msgs.marker_array(self.model.markers(t, x), t_ns)
-        if self.pub_markers in self._live:
-            self.pub_markers.publish(arr)
-            self.published[self._t_markers] += 1
-        if now is not None and self._tap is not None:     # encoded by the tap's thread; an empty array has no stamp
-            self._tap.put(self._t_markers, arr, now, t_ns if arr.markers else now)
+        # a message object: the tap's thread encodes it; an empty array has no stamp
+        emit(self, self.pub_markers, arr, now, t_ns if arr.markers else now)
 
     def _publish_state(self):
         if self._markers_due is not None:
@@ -458,12 +455,10 @@ class PlantNode(Node):
         data = self.js_codec.encode(t_ns, q, qd, eff)
         if not self.js_codec.finite():
             return self._fail(f't={t:.6f}s: non-finite state; stopped (nothing published)')
-        pub = self.published
         tap = self._tap                    # record.dir: every message below also goes to our bag
-        if tap is not None:
-            now = time.time_ns()           # log time = publication time (the recorder's: receipt)
+        now = time.time_ns() if tap is not None else None   # log time = publication time (the recorder's: receipt)
         self.pub_js.publish(data)          # first: the controller computes while we publish the rest
-        pub[self._t_js] += 1
+        self.published[self._t_js] += 1
         if tap is not None:
             tap.put(self._t_js, data, now, t_ns)
         self.last_state_t_ns = t_ns
@@ -475,24 +470,14 @@ class PlantNode(Node):
                     return self._fail(f't={t:.6f}s: non-finite output {oname!r}; stopped (nothing more published)')
             for oname, o in outs.items():
                 p, filler = self.out_pubs[oname]
-                if p in live:
-                    b = filler.fill(t_ns, o)
-                    p.publish(b)
-                    pub[p.topic_name] += 1
-                    if tap is not None:
-                        tap.put(p.topic_name, b, now, t_ns)
-                elif tap is not None:
-                    tap.put(p.topic_name, filler.fill(t_ns, o), now, t_ns)
+                if tap is not None or p in live:
+                    emit(self, p, filler.fill(t_ns, o), now, t_ns)
         if self._marker_every and k % self._marker_every == 0 and (tap is not None or self.pub_markers in live):
             # drawn off the step path: when the node next waits (poll), while the controller
             # computes its answer, or at the next step at the latest
-            self._markers_due = (t, t_ns, self.x.copy(), now if tap is not None else None)
+            self._markers_due = (t, t_ns, self.x.copy(), now)
         if (self._clock_on or (tap is not None and self.pub_clock is not None)) and k % self._clock_every == 0:
-            if self._clock_on:
-                self.pub_clock.publish(msgs.clock_msg(t_ns))
-                pub[self._t_clock] += 1
-            if tap is not None:
-                tap.put(self._t_clock, msgs.clock_cdr(t_ns), now, t_ns)
+            emit(self, self.pub_clock, msgs.clock_cdr(t_ns), now, t_ns)     # the CDR a raw subscription gets
         if self.n_steps is not None and k >= self.n_steps:
             if self._markers_due is not None:
                 self._draw_markers()
