@@ -203,11 +203,12 @@ def ros_domain(domain_id: int | None = None):
                 continue
             if attempt == 0 and domain_id is None:
                 f.seek(0)
-                try:
-                    released = float(f.read().strip() or 0.0)
+                v = f.read().strip()
+                try:        # ns since the epoch (seconds in a file of an earlier version)
+                    released = int(v) if v.isdigit() else int(float(v or 0) * 1e9)
                 except ValueError:
-                    released = 0.0
-                if time.time() - released < DOMAIN_QUARANTINE_S:
+                    released = 0
+                if time.time_ns() - released < DOMAIN_QUARANTINE_S * 1e9:
                     resting.append((released, i))
                     fcntl.flock(f, fcntl.LOCK_UN)
                     f.close()
@@ -221,7 +222,7 @@ def ros_domain(domain_id: int | None = None):
                 with contextlib.suppress(OSError):
                     f.seek(0)
                     f.truncate()
-                    f.write(f'{time.time():.3f}\n')
+                    f.write(f'{time.time_ns()}\n')   # ns: two releases 1 ms apart stay ordered
                     f.flush()
                 fcntl.flock(f, fcntl.LOCK_UN)
                 f.close()
