@@ -794,8 +794,11 @@ class _Subprocess(_Run):
         for n in self.nodes:
             n.parameters.update(self.extra.get(n.role) or {})
         if self.extra.get('viewer') is not None:       # first: its address is printed before the run
+            # its periodic statuses wait for the /diagnostics subscribers the plant waits for (the
+            # harness, the recorder): one sent before the recorder matched was counted 'lost'
+            waits = next(n for n in self.nodes if n.role == 'plant').parameters.get('wait_for_diagnostics', 0)
             self.nodes.insert(0, graph_mod.NodeSpec('viewer', 'foxglove_server', 'foxglove_server', '',
-                                                    dict(self.extra['viewer'])))
+                                                    {'wait_for_diagnostics': waits, **self.extra['viewer']}))
         tmp = Path(tempfile.mkdtemp(prefix='admt_harness_'))
         env = dict(os.environ, ROS_DOMAIN_ID=str(self.domain), PYTHONUNBUFFERED='1', **dds_env())
         procs, logs, seen = {}, {}, {}

@@ -373,3 +373,42 @@ def test_drops_are_counted_and_said(ros_domain):
         node.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
+
+
+def test_periodic_statuses_wait_for_the_diagnostics_subscribers(ros_domain):
+    """wait_for_diagnostics (the harness gives the plant's count: itself and the recorder): a
+    periodic status is neither sent nor counted before that many /diagnostics subscribers
+    matched; under two CPU burners two statuses sent before the recorder matched made
+    `admt-ros run --record --foxglove` report them lost (exit 5)."""
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.experimental import EventsExecutor
+
+    from admt_ros.ros.foxglove_server import FoxgloveServer
+    from admt_ros.ros.msgs import QOS, DiagnosticArray
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        node = FoxgloveServer(context=ctx, config={'port': 0, 'wait_for_diagnostics': 1})
+        sent = []
+        publish = node.pub_diag.publish
+        node.pub_diag.publish = lambda m: (sent.append(m), publish(m))
+        node._periodic_diagnostics()
+        assert sent == [] and node._diag_count == 0
+        lis = rclpy.create_node('diag_listener', context=ctx)
+        lis.create_subscription(DiagnosticArray, '/diagnostics', lambda m: None, QOS)
+        ex = EventsExecutor(context=ctx)
+        ex.add_node(lis)
+        end = time.monotonic() + 120                  # an event: the subscription matched
+        while node.pub_diag.get_subscription_count() < 1 and time.monotonic() < end:
+            ex.spin_once(timeout_sec=0.05)
+        node._periodic_diagnostics()
+        assert len(sent) == 1 and node._diag_count == 1
+        node.close()
+        ex.shutdown()
+        lis.destroy_node()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -71,6 +71,9 @@ PARAMS = (
           min=0.0, exclusive_min=True),
     Param('diagnostics_period', 1.0, 'wall time between /diagnostics statuses', 's', 'float', min=0.0,
           exclusive_min=True),
+    Param('wait_for_diagnostics', 0, '/diagnostics subscribers to wait for before the periodic statuses start '
+          '(as the plant and controller do: a status sent before a recorder matched never reaches its bag)', '', 'int',
+          min=0),
 )
 
 #: std_srvs types forwarded through the services capability
@@ -606,6 +609,8 @@ class FoxgloveServer(Node):
                                                     self.get_fully_qualified_name(), level, message, vals))
 
     def _periodic_diagnostics(self):
+        if self.pub_diag.get_subscription_count() < self.cfg['wait_for_diagnostics']:
+            return              # not sent, not counted: the recorder is not matched yet
         self._diagnostics(f'{sum(1 for w in self.watchers.values() if w)} client(s), {len(self.subs)} topic(s) '
                           'forwarded')
 
