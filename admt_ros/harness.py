@@ -471,9 +471,6 @@ def run_scenario(scenario, mode: str = 'inprocess', duration=None, dt=None, reco
     if foxglove is not None and mode != 'subprocess':
         from .core.params import ParameterError
         raise ParameterError('--foxglove', 'needs --mode subprocess (the view is a node process of its own)')
-    n_steps = int(round(s.duration * 1e9 / dt_to_ns(s.dt or registry.plant_class(s.plant.kind).default_dt)))
-    if timeout is None:
-        timeout = 60.0 + n_steps * 0.01 + (s.duration / s.real_time_factor if s.mode == 'realtime' else 0.0)
     with ros_domain(domain_id) as domain:
         run = _InProcess if mode == 'inprocess' else _Subprocess
         return run(s, domain, record_dir, timeout, collect, echo, extra, record_with).run()
@@ -483,7 +480,7 @@ class _Run:
     """What both modes share: the domain check, the end-of-run completeness wait, the result."""
 
     def __init__(self, scenario, domain, record_dir, timeout, collect, echo, extra, record_with='nodes'):
-        self.scenario, self.domain, self.record_dir, self.timeout = scenario, domain, record_dir, timeout
+        self.scenario, self.domain, self.record_dir, self._timeout = scenario, domain, record_dir, timeout
         self.record_with = record_with if record_dir is not None else None
         self.record_merge = {}
         self.nodes = []
@@ -498,6 +495,17 @@ class _Run:
         self._last_check = 0.0
         self.stray_publishers: set = set()
         self.plant_exit_stuck_s = None      # the plant's process outlived its final status (stopped)
+
+    @property
+    def timeout(self) -> float:
+        """The run's time limit: the one given, else 60 s + 10 ms per step (+ the duration in real
+        time). The plant's default dt is looked up on first use, once the nodes have started
+        (it imports the plant model)."""
+        if self._timeout is None:
+            s = self.scenario
+            n_steps = int(round(s.duration * 1e9 / dt_to_ns(s.dt or registry.plant_class(s.plant.kind).default_dt)))
+            self._timeout = 60.0 + n_steps * 0.01 + (s.duration / s.real_time_factor if s.mode == 'realtime' else 0.0)
+        return self._timeout
 
     def _build(self):
         """The full graph (imports the plant model: its topics, names)."""

@@ -6,27 +6,9 @@ v = q_d'' + K_d (q_d' - q') + K_p (q_d - q)
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from ..core.interfaces import ControlLaw
 from ..core.params import Param
-
-
-@njit(cache=True)
-def fl_law(M, h, q, qd, qr, qdr, qddr, kp, kd):
-    """Eq. 25: u = M v + h, v = q_d'' + K_d (q_d' - q') + K_p (q_d - q) (compiled; the batch
-    closed loop calls the same function)."""
-    n = q.shape[0]
-    v = np.empty(n)
-    for i in range(n):
-        v[i] = qddr[i] + kd[i] * (qdr[i] - qd[i]) + kp[i] * (qr[i] - q[i])
-    u = np.empty(n)
-    for i in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += M[i, j] * v[j]
-        u[i] = acc + h[i]
-    return u
 
 
 class FeedbackLinearization(ControlLaw):
@@ -41,6 +23,8 @@ class FeedbackLinearization(ControlLaw):
         super().__init__(n, model, **params)
         self.kp = self._gain('kp')
         self.kd = self._gain('kd')
+        from .law_kernels import fl_law        # numba: where a law is built, not where it is named
+        self._law = fl_law
 
     def _gain(self, name):
         from ..core.params import ParameterError
@@ -53,5 +37,14 @@ class FeedbackLinearization(ControlLaw):
 
     def compute(self, t, q, qd, ref):
         M, h = self.model.mass_and_bias(q, qd)
-        return fl_law(M, h, np.asarray(q, float), np.asarray(qd, float), np.asarray(ref.q, float),
-                      np.asarray(ref.qd, float), np.asarray(ref.qdd, float), self.kp, self.kd)
+        return self._law(M, h, np.asarray(q, float), np.asarray(qd, float), np.asarray(ref.q, float),
+                         np.asarray(ref.qd, float), np.asarray(ref.qdd, float), self.kp, self.kd)
+
+
+def __getattr__(name):
+    """The compiled functions under their old names (``from admt_ros.control.fl import fl_law``),
+    from :mod:`.law_kernels`, imported on that first use."""
+    if name in ('fl_law',):
+        from . import law_kernels
+        return getattr(law_kernels, name)
+    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -204,8 +204,7 @@ def build(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all', re
         raise ParameterError('controller', f'plant {s.plant.kind!r} takes no command in this configuration '
                              '(no inputs, or they are prescribed): drop the controller')
     ns = pspec.namespace
-    x0 = plant.initial_state()
-    outputs = {k: o.kind for k, o in plant.outputs(0.0, x0).items()}
+    outputs = plant.output_kinds()          # stated, not evaluated: no compiled kernel runs here
     topics = {f'{ns}/joint_states': (JOINT_STATE, 'plant'),
               f'{ns}/markers': ('visualization_msgs/msg/MarkerArray', 'plant'),
               '/clock': ('rosgraph_msgs/msg/Clock', 'plant'),
@@ -216,7 +215,7 @@ def build(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all', re
     if s.controller is not None:
         ref = scn.build_reference(s, plant)
         if ref is not None:
-            task_refs = {k: o.kind for k, o in ref(0.0).task.items()}
+            task_refs = ref.task_kinds()
         topics[f'{ns}/effort_command'] = (JOINT_STATE, 'controller')
         topics[f'{ns}/reference'] = ('trajectory_msgs/msg/JointTrajectory', 'controller')
         for k, kind in task_refs.items():

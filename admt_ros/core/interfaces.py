@@ -189,6 +189,13 @@ class PlantModel(Configurable):
         """Task-space outputs, each published on ``<namespace>/<name>``."""
         return {}
 
+    def output_kinds(self) -> dict[str, str]:
+        """name -> ``Output.kind`` of every output :meth:`outputs` returns, without evaluating
+        it: the graph description (``core.graph.build``, the CLI before its nodes start) then
+        needs no compiled kernel. The default evaluates the outputs at the initial state; the
+        shipped plants state theirs (test_graph_description checks that they agree)."""
+        return {k: o.kind for k, o in self.outputs(0.0, np.asarray(self.initial_state(), float)).items()}
+
     def markers(self, t: float, x: np.ndarray) -> list[MarkerSpec]:
         return []
 
@@ -244,6 +251,11 @@ class Reference(Configurable):
 
     def __call__(self, t: float) -> RefSample:
         raise NotImplementedError
+
+    def task_kinds(self) -> dict[str, str]:
+        """name -> ``Output.kind`` of the task references a sample carries (``RefSample.task``),
+        without sampling (see ``PlantModel.output_kinds``); the default samples t = 0."""
+        return {k: o.kind for k, o in self(0.0).task.items()}
 
     def check(self, t_end: float) -> None:
         """Raise ParameterError naming the first unreachable time/value, if any."""

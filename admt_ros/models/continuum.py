@@ -26,12 +26,20 @@ import numpy as np
 from ..core.interfaces import (JointDynamics, MarkerSpec, ModelError, Output, PlantModel,
                                RefSample, Reference)
 from ..core.params import Param, ParameterError
-from .continuum_kernels import (  # noqa: F401 (the kernels are part of this module's namespace)
-    _axpy, _chol_solve_into, circle_sample, _deriv_into, energy, _force, _G2, _id_partials_into, INTEGRATORS,
-    _jacobians, _lu_factor_into, _lu_solve_into, mass_bias, _mass_bias_core, _mass_bias_into,
-    mass_bias_jacobian, _pieces, rk4_advance, rk4_bounded_advance, _rk4_bounded_advance_wk, RK4_HALF_DISK,
-    RK4_SAFETY, _rk4_work, ROS2, ROS34PW2, ROS34PW2_T, _ros_work, rosenbrock_advance, _rosenbrock_advance_wk,
-    _rosenbrock_step, rosenbrock_tableau, _sandwich_fro, spectral_radius_bound, tip)
+from ..core.lazy import forward, lazy_module
+
+# the compiled kernels, imported on the first call (importing this module loads no numba)
+K = lazy_module('admt_ros.models.continuum_kernels')
+#: the plant's integrators (= continuum_kernels.INTEGRATORS; test_graph_description checks it)
+INTEGRATORS = ('rosenbrock', 'rk4')
+# the kernels were part of this module's namespace: ``from admt_ros.models.continuum import tip``
+__getattr__ = forward(__name__, (
+    '_axpy', '_chol_solve_into', 'circle_sample', '_deriv_into', 'energy', '_force', '_G2',
+    '_id_partials_into', '_jacobians', '_lu_factor_into', '_lu_solve_into', 'mass_bias',
+    '_mass_bias_core', '_mass_bias_into', 'mass_bias_jacobian', '_pieces', 'rk4_advance',
+    'rk4_bounded_advance', '_rk4_bounded_advance_wk', 'RK4_HALF_DISK', 'RK4_SAFETY', '_rk4_work',
+    'ROS2', 'ROS34PW2', 'ROS34PW2_T', '_ros_work', 'rosenbrock_advance', '_rosenbrock_advance_wk',
+    '_rosenbrock_step', 'rosenbrock_tableau', '_sandwich_fro', 'spectral_radius_bound', 'tip'), K)
 
 # ----------------------------------------------------------------------------- model
 
@@ -117,24 +125,27 @@ class ContinuumArm(PlantModel):
         x = np.asarray(x, float)
         u = np.asarray(u, float)
         if self._integrator == 'rk4':
-            return rk4_bounded_advance(float(t), x, u, float(dt), self._hmax, *args, RK4_SAFETY)
-        return rosenbrock_advance(float(t), x, u, float(dt), self._hmax, *args, *ROS34PW2_T)
+            return K.rk4_bounded_advance(float(t), x, u, float(dt), self._hmax, *args, K.RK4_SAFETY)
+        return K.rosenbrock_advance(float(t), x, u, float(dt), self._hmax, *args, *K.ROS34PW2_T)
 
     def measure(self, x):
         N = 2 * self.n
         return x[:N], x[N:]
 
     def end_effector(self, q):
-        x, z, th = tip(np.asarray(q, float), self.n)
+        x, z, th = K.tip(np.asarray(q, float), self.n)
         return x, z, th
 
+    def output_kinds(self):
+        return {'end_effector': 'point'}
+
     def outputs(self, t, x):
-        ex, ez, th = tip(x[:2 * self.n], self.n)
+        ex, ez, th = K.tip(x[:2 * self.n], self.n)
         return {'end_effector': Output('point', np.array([ex, 0.0, ez]))}
 
     def positions(self, q):
         """Base plus the n module tips, (n + 1, 3) in world (x, 0, z)."""
-        P, _, _ = _jacobians(np.asarray(q, float), self.n)
+        P, _, _ = K._jacobians(np.asarray(q, float), self.n)
         pts = np.zeros((self.n + 1, 3))
         pts[1:, 0] = P[:, 0]
         pts[1:, 2] = P[:, 1]
@@ -182,7 +193,7 @@ class ContinuumArm(PlantModel):
     def diagnostics(self, t, x):
         N = 2 * self.n
         m, I, k1, s0, k2, c1, c2 = self._arr
-        return {'energy_j': float(energy(x[:N], x[N:], m, I, k1, s0, k2, self._g))}
+        return {'energy_j': float(K.energy(x[:N], x[N:], m, I, k1, s0, k2, self._g))}
 
     def joint_dynamics(self):
         return ContinuumDynamics(self)
@@ -193,12 +204,12 @@ class ContinuumArm(PlantModel):
     # -- helpers ------------------------------------------------------------------------
     def mass_bias(self, q, qd):
         m, I, k1, s0, k2, c1, c2 = self._arr
-        return mass_bias(np.asarray(q, float), np.asarray(qd, float), m, I, k1, s0, k2, c1, c2, self._g, self._damp)
+        return K.mass_bias(np.asarray(q, float), np.asarray(qd, float), m, I, k1, s0, k2, c1, c2, self._g, self._damp)
 
     def energy(self, x):
         N = 2 * self.n
         m, I, k1, s0, k2, c1, c2 = self._arr
-        return float(energy(x[:N], x[N:], m, I, k1, s0, k2, self._g))
+        return float(K.energy(x[:N], x[N:], m, I, k1, s0, k2, self._g))
 
 
 class ContinuumDynamics(JointDynamics):
@@ -231,12 +242,16 @@ class PointToPoint(Reference):
         if plant is not None and len(self._q) != len(plant.joint_names):
             raise ParameterError('target', f'must have {len(plant.joint_names)} elements, got {len(self._q)}')
         self._z = np.zeros_like(self._q)
-        self._ee = None
-        if plant is not None:
-            ex, ez, _ = tip(self._q, len(self._q) // 2)
-            self._ee = {'end_effector_reference': Output('point', np.array([ex, 0.0, ez]))}
+        self._has_ee = plant is not None
+        self._ee = None             # the target's end effector: computed on the first sample
+
+    def task_kinds(self):
+        return {'end_effector_reference': 'point'} if self._has_ee else {}
 
     def __call__(self, t):
+        if self._has_ee and self._ee is None:
+            ex, ez, _ = K.tip(self._q, len(self._q) // 2)
+            self._ee = {'end_effector_reference': Output('point', np.array([ex, 0.0, ez]))}
         return RefSample(self._q, self._z, self._z, self._ee or {})
 
 
@@ -288,9 +303,12 @@ class CircleReference(Reference):
         self._r = float(p['radius'])
         self._cx, self._cz = (float(v) for v in p['center'])
 
+    def task_kinds(self):
+        return {'end_effector_reference': 'point'}
+
     def __call__(self, t):
         q, qd, qdd, ee = np.empty(8), np.empty(8), np.empty(8), np.empty(3)
-        circle_sample(float(t), self._q, self._c3, self._c4, self._w, self._r, self._cx, self._cz, q, qd, qdd, ee)
+        K.circle_sample(float(t), self._q, self._c3, self._c4, self._w, self._r, self._cx, self._cz, q, qd, qdd, ee)
         return RefSample(q, qd, qdd, {'end_effector_reference': Output('point', ee)})
 
     def rounded_paper_coefficients(self):

@@ -39,7 +39,10 @@ import numpy as np
 from ..core.interfaces import MarkerSpec, ModelError, Output, PlantModel
 from ..core.params import Param, ParameterError
 from ..core.sim import dt_to_ns, t_of
-from . import fourbar_core as core
+from ..core.lazy import lazy_module
+
+# the compiled kernels, imported on the first call (importing this module loads no numba)
+core = lazy_module('admt_ros.models.fourbar_core')
 
 CONFIGURATIONS = ('ideal', 'clearance', 'clearance_compliant', 'two_compliant')
 MODES = ('free', 'impact', 'continuous')
@@ -341,6 +344,9 @@ class FourBarPlant(PlantModel):
 
     def applied_effort(self, t, x, u):
         return np.array([self.evaluate(t, x)[8]])
+
+    def output_kinds(self):
+        return {'clearance': 'vector', 'contact': 'vector'}
 
     def outputs(self, t, x):
         ev = self.evaluate(t, x)

@@ -31,7 +31,10 @@ import numpy as np
 from ..core.interfaces import (JointDynamics, MarkerSpec, ModelError, Output, PlantModel,
                                RefSample, Reference)
 from ..core.params import Param, ParameterError
-from . import prr3_kernels as K
+from ..core.lazy import lazy_module
+
+# the compiled kernels, imported on the first call (importing this module loads no numba)
+K = lazy_module('admt_ros.models.prr3_kernels')
 
 #: paper frame -> world frame (REP 103): world = P @ paper
 P_WORLD = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -137,7 +140,17 @@ class Prr3Robot(PlantModel):
         self._memo_sig = np.zeros(5, np.int64)
         self.last_residual = 0.0
         self.last_drift = 0.0
-        self._q0 = self.inverse_kinematics(*p['initial_pose'], where='initial_pose')
+        # refused here if unreachable, by the Python IK: the compiled one runs on first use (_q0), so
+        # building a graph description (core.graph.build) loads no kernel
+        self.inverse_kinematics_reference(*p['initial_pose'], where='initial_pose')
+        self._q0_cache = None
+
+    @property
+    def _q0(self):
+        """The initial configuration (the compiled IK of ``initial_pose``, once)."""
+        if self._q0_cache is None:
+            self._q0_cache = self.inverse_kinematics(*self.params['initial_pose'], where='initial_pose')
+        return self._q0_cache
 
     # ------------------------------------------------------------------ kinematics
     def platform_B(self, y, z, psi):
@@ -434,6 +447,9 @@ class Prr3Robot(PlantModel):
     def qdot(self, x):
         return K.null_space(x[:12], self.prm) @ x[12:15]
 
+    def output_kinds(self):
+        return {'platform': 'pose', 'platform_coordinates': 'vector', 'link_angles': 'vector'}
+
     def outputs(self, t, x):
         q = _carray(x)[:12]
         return {
@@ -592,6 +608,9 @@ class _SliderReference(Reference):
     """Common start-up reachability check: sample [0, t_end] and refuse the first bad time."""
 
     check_dt = 1e-3
+
+    def task_kinds(self):
+        return {'platform_reference': 'pose'}
 
     def check(self, t_end):
         n = max(int(math.ceil(t_end / self.check_dt)), 1)

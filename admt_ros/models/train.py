@@ -677,6 +677,12 @@ class TrainPlant(PlantModel):
             a[..., 0] -= G * X[..., self._i_pitch][..., None]
         return a
 
+    def output_kinds(self):
+        kinds = dict.fromkeys(self.IMU_NAMES, 'imu')
+        if self.creep:
+            kinds.update(wheel_forces='vector', derailment_quotient='vector', lateral_force_sum='vector')
+        return kinds
+
     def outputs(self, t, x):
         a = self.accelerations(x)
         out = {name: Output('imu', a[i], ('x', 'y', 'z'), frame='carbody')
