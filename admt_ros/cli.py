@@ -124,11 +124,14 @@ def main(argv=None) -> int:
     if argv is None:                 # the console script (a test calls main([...]) in its own process)
         from .ros.entry import skip_coverage_import
         skip_coverage_import()       # numba's import of coverage, when coverage does not measure us
+    from .core.timeline import mark
+    mark('cli: main')
     from .core.params import ParameterError
     ap = build_parser(argv, lazy=True)
     args, extra = ap.parse_known_args(argv)
     if extra:
         getattr(args, '_parser', ap).unknown(extra)
+    mark('cli: parsed')
     try:
         return int(args._run(args) or 0)
     except ParameterError as exc:

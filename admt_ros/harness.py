@@ -39,6 +39,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .core.timeline import mark
+
 import numpy as np
 import yaml
 
@@ -862,13 +864,19 @@ class _Subprocess(_Run):
             # CPU-bound part of a start) while this process builds the graph and checks the domain
             # for a foreign graph; they join the graph once that check has passed
             if gated:
+                mark('harness: spawn')
                 for ns in self.nodes:
                     start(ns)
+                mark('harness: spawned')
                 self._open()
+                mark('harness: opened')
                 opened = time.monotonic()
                 spec = self._build()
+                mark('harness: built')
                 self._precheck(since=opened)
+                mark('harness: checked')
                 release()
+                mark('harness: released')
                 # the domain was checked before any node joined: subscribe now (the plant and the
                 # controller wait for this /diagnostics subscription), not once discovery has shown
                 # every node of the graph (0.3-0.5 s later; the ungated order still does that)

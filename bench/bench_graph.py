@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import os
 import subprocess
 import sys
@@ -204,7 +205,9 @@ def startup(reps: int, gates=('on',)) -> dict:
             else:
                 v = _time_cmd(code)
             out[key] = min(out.get(key, 1e9), v)
-        out['discovery_match_s'] = min(out.get('discovery_match_s', 1e9), discovery())
+        d = discovery()
+        out['discovery_init_to_match_s'] = min(out.get('discovery_init_to_match_s', 1e9), d)
+        out.setdefault('discovery_init_to_match_s_runs', []).append(d)
         for gate in gates:                          # interleaved
             su = cli_startup(gate)
             tag = '' if gate == 'on' else '_start_gate_off'
@@ -212,6 +215,14 @@ def startup(reps: int, gates=('on',)) -> dict:
                 k2 = ('run_two_nodes_to_first_step_s' if key == 'startup_s' else 'harness_start_to_first_step_s') + tag
                 out[k2] = min(out.get(k2, 1e9), su[key])
                 out.setdefault(k2 + '_runs', []).append(su[key])
+            out.setdefault('timeline' + tag + '_runs', []).append(su['timeline'])
+    for k in [k for k in out if k.endswith('_runs') and k != 'timeline_runs' and not k.startswith('timeline')]:
+        out[k[:-5] + '_median'] = statistics.median(out[k])
+    for tag in ('', '_start_gate_off'):
+        runs = out.get('timeline' + tag + '_runs')
+        if runs:
+            out['timeline' + tag + '_median_s'] = {k: round(statistics.median(r[k] for r in runs if k in r), 3)
+                                                   for k in runs[0]}
     out['goal_run_to_first_step_s'] = 1.5
     out['startup_definition'] = ('run_two_nodes_to_first_step_s: `admt-ros run continuum_circle_smbsc --json` as a '
                                  "process, its start to the plant's first step: the `startup_s` of run --json")
@@ -229,24 +240,42 @@ def cli_startup(gate: str = 'on') -> dict:
         out = Path(tmp) / 'run.json'
         cmd = [sys.executable, '-c', 'import sys; from admt_ros.cli import main; sys.exit(main())', 'run',
                'continuum_circle_smbsc', '--duration', '0.01', '--json', str(out)]
+        tl = Path(tmp) / 'timeline.txt'
+        env['ADMT_ROS_TIMELINE'] = str(tl)
+        t0 = time.monotonic()
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env)
         if p.returncode != 0:
             raise RuntimeError(f'admt-ros run exited {p.returncode}: {p.stderr.strip().splitlines()[-1:]}')
         d = json.loads(out.read_text())
-    return {'startup_s': d['startup_s'], 'harness_startup_s': d['harness_startup_s']}
+        marks = _timeline(tl, t0)
+    return {'startup_s': d['startup_s'], 'harness_startup_s': d['harness_startup_s'], 'timeline': marks}
+
+
+def _timeline(path, t0) -> dict:
+    """The run's start-up marks (admt_ros/core/timeline.py) as seconds from the bench's launch of
+    the CLI process: each label's last mark over the processes (the later node of two)."""
+    from admt_ros.core import timeline
+    out = {}
+    for t, _pid, label in timeline.read(path):
+        out[label] = round(t - t0, 4)
+    return out
 
 
 def discovery() -> float:
-    """A fresh process's publisher matching a subscriber that already runs (wall seconds)."""
+    """A fresh process's publisher matching a subscriber that already runs: wall seconds from its
+    rclpy.init to the match (our Fast DDS profile, as the nodes use it)."""
     from admt_ros.harness import ros_domain
     code_sub = ('import rclpy, time; from std_msgs.msg import String; rclpy.init(); n = rclpy.create_node("d_sub"); '
                 'n.create_subscription(String, "/d", lambda m: None, 10); print("up", flush=True); time.sleep(30)')
-    code_pub = ('import rclpy, time; from std_msgs.msg import String; rclpy.init(); n = rclpy.create_node("d_pub"); '
-                'p = n.create_publisher(String, "/d", 10); t = time.monotonic()\n'
+    # from rclpy.init (the participant) to the match: the match itself mostly lands while the node
+    # is being created (timed from the publisher's creation alone it read 7 us)
+    code_pub = ('import rclpy, time; from std_msgs.msg import String; t = time.monotonic(); rclpy.init(); '
+                'n = rclpy.create_node("d_pub"); p = n.create_publisher(String, "/d", 10)\n'
                 'while p.get_subscription_count() < 1: time.sleep(0.002)\n'
                 'print(time.monotonic() - t)')
+    from admt_ros.core import scenario as scn
     with ros_domain() as dom:
-        env = dict(os.environ, ROS_DOMAIN_ID=str(dom))
+        env = dict(os.environ, ROS_DOMAIN_ID=str(dom), **scn.dds_profile_env())
         sub = subprocess.Popen([sys.executable, '-c', code_sub], env=env, stdout=subprocess.PIPE, text=True)
         try:
             sub.stdout.readline()

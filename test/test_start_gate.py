@@ -104,3 +104,35 @@ def test_a_plant_that_outlives_its_final_status_is_stopped_and_named(monkeypatch
     assert res.plant_exit == 0 or res.plant_exit is None or res.plant_exit < 0
     assert res.plant_stats.get('steps') == 50
     assert len(res.signals.t) == 51
+
+
+def test_the_kernels_are_loaded_before_the_gate_opens(monkeypatch, tmp_path):
+    """The start-up timeline ($ADMT_ROS_TIMELINE, core/timeline.py) of a gated two-node run:
+    every node warms up (imports, kernel loads) before it waits at the gate, the harness
+    releases it only after its domain check, and the plant's first step comes after both nodes
+    are made. Order only, no durations."""
+    from admt_ros import harness
+    from admt_ros.core import timeline
+    path = tmp_path / 'timeline.txt'
+    monkeypatch.setenv(timeline.ENV, str(path))
+    monkeypatch.delenv('ADMT_ROS_NO_START_GATE', raising=False)
+    res = harness.run_scenario('continuum_circle_smbsc', mode='subprocess', duration=0.02)
+    assert res.plant_stats.get('steps') == 20
+    marks = timeline.read(path)
+    by_pid = {}
+    for t, pid, label in marks:
+        by_pid.setdefault(pid, {}).setdefault(label, t)
+    cli = [p for p, m in by_pid.items() if 'harness: spawn' in m]
+    nodes = [p for p, m in by_pid.items() if 'node: main' in m]
+    assert len(cli) == 1 and len(nodes) == 2, marks
+    h = by_pid[cli[0]]
+    assert h['harness: spawn'] < h['harness: spawned'] <= h['harness: checked'] <= h['harness: released']
+    for p in nodes:
+        m = by_pid[p]
+        assert m['node: main'] < m['node: prewarm'] < m['node: at gate'] <= m['node: released']
+        assert m['node: released'] >= h['harness: released']        # not before the domain check
+        assert m['node: released'] < m['node: init'] < m['node: made']
+    plant = next(p for p in nodes if 'plant: first step' in by_pid[p])
+    first = by_pid[plant]['plant: first step']
+    assert by_pid[plant]['plant: bound (handshake)'] < first
+    assert all(by_pid[p]['node: made'] < first for p in nodes)

@@ -18,6 +18,8 @@ def skip_coverage_import():
 
 def _plant(kind):
     def main(argv=None):
+        from ..core.timeline import mark
+        mark('node: main')
         skip_coverage_import()
         from .plant_node import main as run
         return run(kind, argv)
@@ -27,6 +29,8 @@ def _plant(kind):
 
 def _controller(kind):
     def main(argv=None):
+        from ..core.timeline import mark
+        mark('node: main')
         skip_coverage_import()
         from .controller_node import main as run
         return run(kind, argv)

@@ -18,6 +18,7 @@ from rclpy.parameter import Parameter
 from ..core import scenario as scn
 from ..core.graph import START_GATE_ENV, endpoint_fqn
 from ..core.params import Param, ParameterError, unknown_parameter
+from ..core.timeline import mark
 
 _ARRAY_TYPES = {'float_array': Parameter.Type.DOUBLE_ARRAY, 'int_array': Parameter.Type.INTEGER_ARRAY,
                 'str_array': Parameter.Type.STRING_ARRAY}
@@ -431,13 +432,16 @@ def start_gate(prewarm=None) -> bool:
     if not os.environ.get(START_GATE_ENV):
         return True
     os.environ.pop(START_GATE_ENV)      # not for this node's own children
+    mark('node: prewarm')
     try:
         if prewarm is not None:
             try:
                 prewarm()
             except Exception:           # noqa: BLE001 - only a warm-up: the node reports real faults
                 pass
+        mark('node: at gate')
         line = sys.stdin.buffer.readline()
+        mark('node: released')
     except KeyboardInterrupt:
         return False
     return line.strip() == b'go'
@@ -483,10 +487,12 @@ def run_node(make_node, name: str, argv=None, after=None, help_sections=None, pr
     signal.signal(signal.SIGTERM, _term)
     signal.signal(signal.SIGINT, _term)
     try:
+        mark('node: init')
         try:
             node = make_node()
         except ParameterError as exc:
             return fail(name, exc)
+        mark('node: made')
         ex = EventsExecutor()
         ex.add_node(node)
         # what start-up built (modules, compiled kernels, the node) leaves the collector's reach: a

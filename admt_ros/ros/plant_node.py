@@ -33,6 +33,8 @@ from __future__ import annotations
 
 import time
 
+from ..core.timeline import mark
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
@@ -53,6 +55,9 @@ from .node_util import (JitNotice, NameGuard, Throttle, close_tap, declare, emit
                         prewarm_plant, refuse_undeclared)
 from .stepping import (COUNTS, IMPERSONATED_EXIT, REALTIME_GRACE_S, AnswerWatch, Stepper,  # noqa: F401
                        gid_hex)  # (REALTIME_GRACE_S: re-exported)
+#: the start-up checks' period [s]: for the first START_FAST_S of the wait, then after
+START_POLL_S = (0.01, 0.05)
+START_FAST_S = 3.0
 #: wall time a publisher of effort_command without ~/ready is given to match before it is bound
 BIND_SETTLE_S = 0.5
 #: wall time a publisher that is no controller (no ~/ready, no joint_states subscription, not an
@@ -184,7 +189,11 @@ class PlantNode(Node):
         self._guard.configure(self.cfg['name_check_window'])
         self._hello = False
         self._guard_timer = self.create_timer(0.1, self._guard_tick)
-        self._start_timer = self.create_timer(0.05, self._try_start)
+        # the start-up checks: every 10 ms for the first START_FAST_S (each stage of the handshake
+        # and each subscriber's match is seen one tick later: at 50 ms the ticks were 0.1-0.2 s
+        # of a two-node start-up), then every 50 ms for a plant that waits long
+        self._start_timer = self.create_timer(START_POLL_S[0], self._try_start)
+        self._start_fast_until = time.monotonic() + START_FAST_S
         self._watch_timer = None
         self._diag_timer = None
         self._step_timer = None
@@ -275,6 +284,7 @@ class PlantNode(Node):
                     c['why'] = res.message if res is not None else 'no answer'
                 if c['future'] is None and c['client'].service_is_ready():
                     c['future'] = c['client'].call_async(Trigger.Request())
+                    c['future'].add_done_callback(lambda _f: self._try_start())     # the answer: look at once
             elif now - c['seen'] >= settle:
                 subs = {endpoint_fqn(i) for i in self.get_subscriptions_info_by_topic(self.pub_js.topic_name)}
                 if fqn in subs:
@@ -285,6 +295,7 @@ class PlantNode(Node):
         return f'a ready controller among {", ".join(fqns)}' + (f' ({why})' if why else '')
 
     def _bind(self, fqn, how, infos):
+        mark(f'plant: bound ({how})')
         self._say_hello()
         self.bound = fqn
         # its publisher's GID, as the graph shows it now: every other GID on the topic is somebody else
@@ -360,6 +371,10 @@ class PlantNode(Node):
     def _try_start(self):
         if self.state != 'waiting':
             return
+        if self._start_fast_until is not None and time.monotonic() > self._start_fast_until:
+            self._start_fast_until = None
+            self._start_timer.cancel()
+            self._start_timer = self.create_timer(START_POLL_S[1], self._try_start)
         missing = None
         if self.wait_cmd and self.bound is None and not self.unbound:
             missing = self._find_controller()       # first: an unbound start needs no joint_states reader
@@ -648,6 +663,7 @@ class PlantNode(Node):
             return False
         now = time.monotonic()
         if self._w_first is None:
+            mark('plant: first step')
             self._w_first = now
             self._w_first_epoch = time.time()
             self._c_first = time.process_time()
