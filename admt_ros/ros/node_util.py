@@ -9,6 +9,7 @@ import signal
 import socket
 import sys
 import time
+import weakref
 from functools import cache
 
 import rclpy
@@ -570,16 +571,22 @@ def open_tap(node, directory: str, publishers, encoders=None):
         raise ParameterError('record.dir', str(exc)) from None
 
 
+_TOPICS = weakref.WeakKeyDictionary()      # publisher -> its topic name (emit)
+
+
 def emit(node, pub, data, log_ns, stamp_ns):
     """One per-step message of a node that may record its own topics (``record.dir``): published
     when someone subscribes (``node._live``; counted in ``node.published``), and written to the
     node's bag part when it has one (``node._tap``; ``log_ns`` the publication wall time,
     ``stamp_ns`` its header stamp)."""
+    topic = _TOPICS.get(pub)
+    if topic is None:                   # rclpy's topic_name is a call into rcl (1.3 us), per message
+        topic = _TOPICS[pub] = pub.topic_name
     if pub in node._live:
         pub.publish(data)
-        node.published[pub.topic_name] += 1
+        node.published[topic] += 1
     if node._tap is not None:
-        node._tap.put(pub.topic_name, data, log_ns, stamp_ns)
+        node._tap.put(topic, data, log_ns, stamp_ns)
 
 
 def close_tap(node):

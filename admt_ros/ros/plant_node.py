@@ -481,7 +481,7 @@ class PlantNode(Node):
         if self._outputs_live or tap is not None:
             outs = m.outputs(t, self.x)
             for oname, o in outs.items():
-                if not np.isfinite(o.values).all():
+                if not msgs.finite_vector(o.values.ravel()):
                     return self._fail(f't={t:.6f}s: non-finite output {oname!r}; stopped (nothing more published)')
             for oname, o in outs.items():
                 p, filler = self.out_pubs[oname]
