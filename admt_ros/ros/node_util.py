@@ -475,6 +475,10 @@ def run_node(make_node, name: str, argv=None, after=None, help_sections=None, pr
         return fail(name, exc)
     if not start_gate(prewarm):
         return 0
+    # a thread of ours that holds the GIL (the bag tap encoding a MarkerArray, the recorder's
+    # writer) keeps the executor's thread waiting up to the switch interval: 5 ms by default,
+    # five periods of a 1 kHz plant
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     os.environ.update(scn.dds_profile_env())      # our Fast DDS profile unless the user chose one
     # our own SIGINT/SIGTERM handling: finish the loop, close the node, exit 0 (no traceback)
     try:
@@ -570,6 +574,9 @@ def open_tap(node, directory: str, publishers, encoders=None):
     except (BagError, OSError) as exc:
         raise ParameterError('record.dir', str(exc)) from None
 
+
+#: the nodes' GIL switch interval [s] (run_node; Python's default is 0.005)
+SWITCH_INTERVAL_S = 0.0005
 
 _TOPICS = weakref.WeakKeyDictionary()      # publisher -> its topic name (emit)
 
