@@ -72,3 +72,53 @@ def test_finite_vector_agrees_with_isfinite():
               [big, float('nan'), 3.0]):
         a = np.array(v, float)
         assert finite_vector(a) == bool(np.isfinite(a).all()), v
+
+
+_SCENARIOS = sorted(p.stem for p in __import__('admt_ros.core.scenario', fromlist=['x']).config_dir()
+                    .joinpath('scenarios').glob('*.yaml'))
+
+
+@pytest.mark.parametrize('name', _SCENARIOS)
+def test_marker_array_cdr_is_the_serialised_marker_array(name):
+    """The plant's MarkerArray bytes, written directly (msgs.marker_array_cdr), equal rclpy's
+    serialisation of the message object msgs.marker_array builds, for every shipped plant, at
+    its initial state and after a few steps; and they deserialise (to the same bytes again)."""
+    import numpy as np
+    from rclpy.serialization import deserialize_message
+    from visualization_msgs.msg import MarkerArray
+
+    from admt_ros.core import scenario as scn
+    from admt_ros.ros import msgs
+    from admt_ros.ros.node_util import cdr_encoder
+    enc = cdr_encoder('visualization_msgs/msg/MarkerArray')
+    s = scn.load(name)
+    p = scn.build_plant(s)
+    x = np.asarray(p.initial_state(), float)
+    t_ns = 1_234_567_890_123
+    for k in range(3):
+        specs = p.markers(k * p.default_dt, x)
+        data, drawn = msgs.marker_array_cdr(specs, t_ns + k)
+        ref = msgs.marker_array(specs, t_ns + k)
+        assert data == enc(ref)
+        assert drawn == bool(ref.markers) and drawn
+        back = deserialize_message(data, MarkerArray)      # colours as float32: compare re-encoded
+        assert enc(back) == data and [(m.ns, m.id) for m in back.markers] == [(m.ns, m.id) for m in ref.markers]
+        x = p.step(k * p.default_dt, x.copy(), np.zeros(len(p.input_names)), p.default_dt)
+
+
+def test_marker_array_cdr_skips_non_finite_markers_and_encodes_empty():
+    import numpy as np
+
+    from admt_ros.core.interfaces import MarkerSpec
+    from admt_ros.ros import msgs
+    from admt_ros.ros.node_util import cdr_encoder
+    enc = cdr_encoder('visualization_msgs/msg/MarkerArray')
+    specs = [MarkerSpec('a', 0, 'line_strip', np.array([[0.0, 0.0, 0.0], [1.0, np.nan, 0.0]])),
+             MarkerSpec('b', 1, 'sphere', np.array([[0.1, 0.2, 0.3]]), orientation=(0.0, 0.0, 0.6, 0.8)),
+             MarkerSpec('c', 2, 'points', np.zeros((0, 3)), frame='carbody')]
+    data, drawn = msgs.marker_array_cdr(specs, 5)
+    ref = msgs.marker_array(specs, 5)
+    assert [m.ns for m in ref.markers] == ['b', 'c'] and drawn
+    assert data == enc(ref)
+    empty, drawn = msgs.marker_array_cdr([], 5)
+    assert empty == enc(msgs.marker_array([], 5)) and not drawn

@@ -370,6 +370,93 @@ def marker_array(specs, t_ns) -> MarkerArray:
     return out
 
 
+_LIST_KINDS = ('line_strip', 'line_list', 'sphere_list', 'points', 'arrow')
+
+
+class _Cdr:
+    """A little-endian XCDR1 body being written (alignment counted after the 4-byte header)."""
+
+    __slots__ = ('b',)
+
+    def __init__(self):
+        self.b = bytearray(b'\x00\x01\x00\x00')
+
+    def align(self, n):
+        pad = (-(len(self.b) - 4)) % n
+        if pad:
+            self.b += bytes(pad)
+
+    def pack(self, align, fmt, *v):
+        self.align(align)
+        self.b += struct.pack(fmt, *v)
+
+    def string(self, s):
+        raw = s.encode()
+        self.pack(4, '<I', len(raw) + 1)
+        self.b += raw + b'\x00'
+
+
+def marker_array_cdr(specs, t_ns) -> tuple[bytes, bool]:
+    """(the CDR bytes of ``marker_array(specs, t_ns)``, whether it holds a marker), written
+    directly: 20-60 us against 0.4-0.6 ms for building the Marker objects on the plant's step
+    thread plus their encoding on the bag tap's thread (which held the GIL for as long).
+    Byte-equal to rclpy's serialisation of ``marker_array`` (test_msgs_codec, every plant)."""
+    w = _Cdr()
+    keep = []
+    for s in specs:
+        pts = np.asarray(s.points, float).reshape(-1, 3)
+        if pts.size and not finite_vector(pts.ravel()):
+            continue
+        keep.append((s, pts))
+    w.pack(4, '<I', len(keep))
+    sec, nsec = ns_to_stamp(int(t_ns))
+    for s, pts in keep:
+        w.pack(4, '<iI', sec, nsec)
+        w.string(s.frame)
+        w.string(s.ns)
+        w.pack(4, '<iii', int(s.id), MARKER_TYPES[s.kind], Marker.ADD)
+        if s.kind in _LIST_KINDS:
+            pose = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0)
+        else:
+            pose = (*(float(c) for c in pts[0]), *(float(c) for c in s.orientation))
+        w.pack(8, '<7d', *pose)
+        w.pack(8, '<3d', *(float(c) for c in s.scale))
+        w.pack(4, '<4f', *(float(c) for c in s.color))
+        w.pack(4, '<iI?', 0, 0, False)               # lifetime, frame_locked
+        if s.kind in _LIST_KINDS:
+            w.pack(4, '<I', len(pts))
+            if len(pts):
+                w.align(8)
+                w.b += pts.astype('<f8').tobytes()
+        else:
+            w.pack(4, '<I', 0)
+        w.b += _MARKER_TAIL           # 4-aligned here: after a uint32 or a double
+    return bytes(w.b), bool(keep)
+
+
+def _marker_tail() -> bytes:
+    """A Marker's fields after ``points``, all empty (colors, texture_resource, texture, uv
+    coordinates, text, mesh_resource, mesh_file, mesh_use_embedded_materials): the same bytes
+    wherever they start on a 4-byte boundary (nothing in them aligns to 8)."""
+    w = _Cdr()
+    w.pack(4, '<I', 0)                            # colors
+    w.string('')                                  # texture_resource
+    w.pack(4, '<iI', 0, 0)                        # texture: header stamp, frame_id, format, data
+    w.string('')
+    w.string('')
+    w.pack(4, '<I', 0)
+    w.pack(4, '<I', 0)                            # uv_coordinates
+    w.string('')                                  # text
+    w.string('')                                  # mesh_resource
+    w.string('')                                  # mesh_file: filename, data
+    w.pack(4, '<I', 0)
+    w.pack(1, '<?', False)                        # mesh_use_embedded_materials
+    return bytes(w.b[4:])
+
+
+_MARKER_TAIL = _marker_tail()
+
+
 def clock_cdr(t_ns) -> bytes:
     """rosgraph_msgs/Clock as CDR (what a raw subscription receives): header and the stamp."""
     return b'\x00\x01\x00\x00' + struct.pack('<iI', *ns_to_stamp(int(t_ns)))

@@ -176,10 +176,9 @@ class PlantNode(Node):
         # (admt_ros.bag.tap), published or not; /diagnostics stays the recorder's
         self._tap = None
         if self.cfg['record.dir']:
-            from .node_util import cdr_encoder, open_tap
+            from .node_util import open_tap
             taps = [p for p in self._out_publishers() if p is not self.pub_diag]
-            self._tap = open_tap(self, self.cfg['record.dir'], taps,
-                                 {self._t_markers: cdr_encoder('visualization_msgs/msg/MarkerArray')})
+            self._tap = open_tap(self, self.cfg['record.dir'], taps)
         self._tap_summary = None
 
         self.create_service(Trigger, '~/reset', self._srv_reset)
@@ -451,12 +450,14 @@ class PlantNode(Node):
     # ------------------------------------------------------------------ publishing
     def _draw_markers(self):
         """The MarkerArray of a marker step (``marker_period``), built after that step's
-        joint_states went out: 0.1-0.7 ms of Python that no longer delays the controller's state."""
+        joint_states went out: 0.04-0.1 ms of Python (msgs.marker_array_cdr) that does not delay
+        the controller's state."""
         due, self._markers_due = self._markers_due, None
         t, t_ns, x, now = due
-        arr = msgs.marker_array(self.model.markers(t, x), t_ns)
-        # a message object: the tap's thread encodes it; an empty array has no stamp
-        emit(self, self.pub_markers, arr, now, t_ns if arr.markers else now)
+        # its CDR written directly (msgs.marker_array_cdr: no Marker objects, nothing left for the
+        # tap's thread to encode under the GIL); an empty array has no stamp
+        data, drawn = msgs.marker_array_cdr(self.model.markers(t, x), t_ns)
+        emit(self, self.pub_markers, data, now, t_ns if drawn else now)
 
     def _publish_state(self):
         if self._markers_due is not None:
