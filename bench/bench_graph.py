@@ -28,10 +28,12 @@
   plant's measured real-time factor (first to last step), late steps (all, and after the
   first 0.2 s of sim time), the worst lateness, the held commands (steps that applied a
   command older than the answer to the previous state), whether the bag holds every
-  reported message, and the graph's CPU per simulated second (the CPU time of the plant,
-  controller and recorder processes, from getrusage of the bench's children, of the run less
-  that of a 0.1 s run of the same graph, the lesser of one just before and one just after
-  it, over the simulated time between them; goal <= 1.0).
+  reported message, and the graph's CPU per simulated second in the steady state (every node
+  process's CPU time from /proc, sampled 0.3 s after the plant's first step, found by its
+  start-up timeline mark, and 0.3 s before the end, over the wall time between, over the
+  real-time factor; per process in ``graph_cpu_per_sim_s_by_process``; goal <= 1.0). The
+  earlier figure, ``graph_cpu_per_sim_s_by_difference`` (getrusage of the run less that of a
+  0.1 s run of the same graph), carries the start-up's ~2 s of CPU and its spread.
 
     .venv/bin/python bench/bench_graph.py [--reps 3] [--lockstep-reps 5] [--seconds 3]
                                           [--realtime-duration 2] [--scenarios a,b] [--command-wait W]
@@ -393,15 +395,71 @@ def _children_cpu_s() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def _run_record(s, duration, command_wait, record_with='nodes'):
-    """One realtime --record run of scenario s; (result, CPU seconds of the graph's processes)."""
+def _children_cpu() -> dict:
+    """pid -> (command name, CPU seconds: user + system, all threads) of this process's children
+    (the graph's nodes the harness spawned), from /proc."""
+    me, out = os.getpid(), {}
+    tick = os.sysconf('SC_CLK_TCK')
+    for d in os.listdir('/proc'):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f'/proc/{d}/stat') as f:
+                st = f.read()
+        except OSError:
+            continue
+        comm, rest = st[st.index('(') + 1:st.rindex(')')], st[st.rindex(')') + 2:].split()
+        if int(rest[1]) == me:              # field 4, ppid
+            out[int(d)] = (comm, (int(rest[11]) + int(rest[12])) / tick)
+    return out
+
+
+def _run_record(s, duration, command_wait, record_with='nodes', steady=False):
+    """One realtime --record run of scenario s; (result, CPU seconds of the graph's processes,
+    and with ``steady`` the graph's CPU per second of wall time in the steady state: every
+    node process's CPU (/proc) sampled 0.3 s after the plant's first step (its start-up
+    timeline mark) and 0.3 s before its last one, so start-up is not in it)."""
+    import threading
+
+    from admt_ros.core import timeline
     from admt_ros.harness import run_scenario
     with tempfile.TemporaryDirectory() as tmp:
+        tl = Path(tmp) / 'timeline.txt'
+        old = os.environ.get(timeline.ENV)
+        os.environ[timeline.ENV] = str(tl)
         c0 = _children_cpu_s()
-        res = run_scenario(s, mode='subprocess', duration=duration, time_mode='realtime', record_dir=Path(tmp) / 'bag',
-                           plant_params=None if command_wait is None else {'command_wait': command_wait},
-                           record_with=record_with)
-        return res, _children_cpu_s() - c0
+        box = {}
+
+        def go():
+            try:
+                box['res'] = run_scenario(s, mode='subprocess', duration=duration, time_mode='realtime',
+                                          record_dir=Path(tmp) / 'bag', record_with=record_with,
+                                          plant_params=None if command_wait is None else {'command_wait': command_wait})
+            except Exception as exc:        # noqa: BLE001 - re-raised below
+                box['err'] = exc
+        th = threading.Thread(target=go)
+        th.start()
+        rate = None
+        try:
+            if steady and duration > 1.0:
+                while th.is_alive() and not (tl.exists() and 'plant: first step' in tl.read_text()):
+                    time.sleep(0.01)
+                time.sleep(0.3)
+                a, ta = _children_cpu(), time.monotonic()
+                time.sleep(max(0.0, duration / s.real_time_factor - 0.6))
+                b, tb = _children_cpu(), time.monotonic()
+                if th.is_alive():
+                    rate = {'cpu_per_wall_s': sum(b[p][1] - a[p][1] for p in b if p in a) / (tb - ta),
+                            'per_process': {b[p][0]: round((b[p][1] - a[p][1]) / (tb - ta), 3) for p in b if p in a}}
+        finally:
+            th.join()
+            if old is None:
+                os.environ.pop(timeline.ENV, None)
+            else:
+                os.environ[timeline.ENV] = old
+        if 'err' in box:
+            raise box['err']
+        return box['res'], _children_cpu_s() - c0, rate
 
 
 def realtime(duration: float, names=None, command_wait=None, short=0.1, variants=('nodes',),
@@ -428,9 +486,9 @@ def _realtime_one(s, duration, command_wait, short, record_with, floor):
     d = min(duration, s.duration)
     try:
         # short runs before and after: the lesser (a first run may compile kernels into the cache)
-        rs, cpu_short = _run_record(s, min(short, d / 2), command_wait, record_with)
-        res, cpu = _run_record(s, d, command_wait, record_with)
-        rs2, cpu_short2 = _run_record(s, min(short, d / 2), command_wait, record_with)
+        rs, cpu_short, _ = _run_record(s, min(short, d / 2), command_wait, record_with)
+        res, cpu, steady = _run_record(s, d, command_wait, record_with, steady=True)
+        rs2, cpu_short2, _ = _run_record(s, min(short, d / 2), command_wait, record_with)
     except Exception as exc:          # noqa: BLE001 - reported, the bench goes on
         return {'error': str(exc).splitlines()[0]}
     if cpu_short2 < cpu_short:
@@ -450,7 +508,11 @@ def _realtime_one(s, duration, command_wait, short, record_with, floor):
                  'steps': ps.get('steps'), 'lost': {t: list(v) for t, v in res.lost.items()},
                  'plant_error': (res.plant_error or '').splitlines()[-1:] or None, 'load_1min': load0,
                  'graph_cpu_s': cpu, 'graph_cpu_s_short_run': cpu_short,
-                 'graph_cpu_per_sim_s': cpu_per_sim,
+                 'graph_cpu_per_sim_s_by_difference': cpu_per_sim,
+                 # the steady state's (start-up excluded; rtf ~1, so per wall s = per simulated s)
+                 'graph_cpu_per_sim_s': (steady['cpu_per_wall_s'] / ps['real_time_factor']
+                                         if steady and ps.get('real_time_factor') else None),
+                 'graph_cpu_per_sim_s_by_process': steady and steady['per_process'],
                  'plant_cpu_per_sim_s': (ps['cpu_per_step_s'] / s.dt) if ps.get('cpu_per_step_s') else None,
                  # the issue's goal: rtf >= 0.98, 0 held commands, nothing lost and late steps after
                  # the grace within twice the platform's own paced floor measured in the same run
@@ -458,7 +520,8 @@ def _realtime_one(s, duration, command_wait, short, record_with, floor):
                                   and not ps.get('held_commands') and late_ok and not res.lost),
                  'goal_rtf_held_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
                                            and ps.get('held_commands') == 0 and not res.lost),
-                 'goal_cpu_met': bool(cpu_per_sim is not None and cpu_per_sim <= 1.0)}
+                 'goal_cpu_met': bool(steady and ps.get('real_time_factor')
+                                      and steady['cpu_per_wall_s'] / ps['real_time_factor'] <= 1.0)}
 
 
 def main():
