@@ -39,6 +39,8 @@ import sys
 import threading
 import time
 
+import numpy as np
+
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
@@ -348,6 +350,15 @@ class FoxgloveServer(Node):
             p['model'] = registry.plant_class(p['kind'])()
             source = f'defaults ({exc})'
         p['names'] = tuple(p['model'].joint_names)
+        # its compiled kernels load now, not on the first frame: the model modules import numba on
+        # their first kernel call (core.lazy), and that first call (numba's registries, 0.6-0.8 s,
+        # seconds under load) outlasted a paused replay's 3 s bag in CI once: no frame at all
+        try:
+            m = p['model']
+            q, _ = m.measure(np.asarray(m.initial_state(), float))
+            m.body_frames(0.0, [float(v) for v in q])
+        except Exception:                 # noqa: BLE001 - only a warm-up: the frames report real faults
+            pass
         self.get_logger().info(f'{p["topic"]}: {p["kind"]} kinematics with {source}')
 
     def _remove_plant(self, topic):
