@@ -316,7 +316,7 @@ def test_param_set_dump_restart_and_services_on_a_hand_started_graph(ros2_ws, ro
 def test_topic_tools_ctrl_c_and_a_dying_node_on_two_launches(ros2_ws, tmp_path):
     """Two launches at once, each on its own domain (their start-up overlaps).
 
-    A realtime launch (60 s, stopped long before): `ros2 topic echo --once` prints a joint state
+    A realtime launch (600 s, stopped long before): `ros2 topic echo --once` prints a joint state
     and a /diagnostics status, `ros2 topic hz` reports a rate (its value is not checked: timing
     goes to bench/), then SIGINT to `ros2 launch` alone (as Ctrl-C, which reaches only the launch
     when it runs under a supervisor) ends every node it started, and the plant prints its summary.
@@ -324,8 +324,11 @@ def test_topic_tools_ctrl_c_and_a_dying_node_on_two_launches(ros2_ws, tmp_path):
     A lockstep launch whose controller gets SIGKILL: ros2 launch names the node and how it died,
     stops the plant and exits 1 (it exited 0 before, whatever its nodes did)."""
     with ros_domain() as d, ros_domain() as d2:
-        la = ros2_ws.start(guide(f'{LAUNCH} scenario:=continuum_circle_smbsc time_mode:=realtime'), d,
-                           tmp_path / 'launch.log')
+        # the guide's command, run for 600 s instead of its 60: the steps below (four ros2 CLI
+        # processes) took over 60 s in a loaded CI run, and the plant finished before the SIGINT
+        realtime = guide(f'{LAUNCH} scenario:=continuum_circle_smbsc time_mode:=realtime')
+        assert 'duration:=60' in realtime, realtime
+        la = ros2_ws.start(realtime.replace('duration:=60', 'duration:=600'), d, tmp_path / 'launch.log')
         lk = ros2_ws.start(f'{LAUNCH} scenario:=continuum_circle_smbsc duration:=600', d2, tmp_path / 'killed.log')
         try:
             lk.wait_for(r'started at t = 0 with controller', 120)
