@@ -160,11 +160,19 @@ class Workspace:
         return r
 
     def start(self, cmd, domain: int | None, log: Path, cwd=None) -> 'Proc':
-        """Start a long-running command (its own process group), output to ``log``."""
+        """Start a long-running command (its own process group), output to ``log``, with SIGINT at
+        its default disposition, as in a terminal: a suite started in the background of a
+        non-interactive shell (``make test &``) passes SIGINT down ignored, and a test's Ctrl-C
+        (``sigint``) would then say nothing about the command."""
         f = open(log, 'w+')
         p = subprocess.Popen(self.argv(cmd), env=self.environ(domain), cwd=cwd or self.root, stdout=f,
-                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True)
+                             stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True,
+                             preexec_fn=_default_sigint)
         return Proc(p, f)
+
+
+def _default_sigint():
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 class Proc:
