@@ -39,8 +39,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .core.timeline import mark
-
 import numpy as np
 import yaml
 
@@ -48,6 +46,7 @@ from .core import graph as graph_mod
 from .core import registry
 from .core import scenario as scn
 from .core.sim import SimResult, dt_to_ns
+from .core.timeline import mark
 from .ros.stepping import IMPERSONATED_EXIT
 
 #: the pool's default: ids 1-100 (0 is every ROS user's default domain)

@@ -8,7 +8,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.interfaces import ControlLaw
+from ..core.lazy import forward, lazy_module
 from ..core.params import Param
+
+# the compiled law (control/law_kernels.py), imported where a law is built, not where it is named
+_K = lazy_module('admt_ros.control.law_kernels')
+# its old name here: ``from admt_ros.control.fl import fl_law``
+__getattr__ = forward(__name__, ('fl_law',), _K)
 
 
 class FeedbackLinearization(ControlLaw):
@@ -23,8 +29,7 @@ class FeedbackLinearization(ControlLaw):
         super().__init__(n, model, **params)
         self.kp = self._gain('kp')
         self.kd = self._gain('kd')
-        from .law_kernels import fl_law        # numba: where a law is built, not where it is named
-        self._law = fl_law
+        self._law = _K.fl_law
 
     def _gain(self, name):
         from ..core.params import ParameterError
@@ -40,11 +45,3 @@ class FeedbackLinearization(ControlLaw):
         return self._law(M, h, np.asarray(q, float), np.asarray(qd, float), np.asarray(ref.q, float),
                          np.asarray(ref.qd, float), np.asarray(ref.qdd, float), self.kp, self.kd)
 
-
-def __getattr__(name):
-    """The compiled functions under their old names (``from admt_ros.control.fl import fl_law``),
-    from :mod:`.law_kernels`, imported on that first use."""
-    if name in ('fl_law',):
-        from . import law_kernels
-        return getattr(law_kernels, name)
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -16,7 +16,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..core.interfaces import ControlLaw
+from ..core.lazy import forward, lazy_module
 from ..core.params import Param
+
+# the compiled laws (control/law_kernels.py), imported where a law is built, not where it is named
+_K = lazy_module('admt_ros.control.law_kernels')
+# their old names here: ``from admt_ros.control.smbsc import min_eigenvalue``
+__getattr__ = forward(__name__, ('min_eigenvalue', 'smbsc_law'), _K)
 
 SWITCHING = ('continuous', 'sign', 'unit_vector')
 
@@ -40,8 +46,7 @@ class SMBSC(ControlLaw):
         self.gexp = p['gamma_exponent']
         self.mode = p['switching']
         self._mode_id = SWITCHING.index(self.mode)
-        from .law_kernels import smbsc_law     # numba: where a law is built, not where it is named
-        self._law = smbsc_law
+        self._law = _K.smbsc_law
 
     def compute(self, t, q, qd, ref):
         M, h = self.model.mass_and_bias(q, qd)
@@ -49,11 +54,3 @@ class SMBSC(ControlLaw):
                          np.asarray(ref.q, float), np.asarray(ref.qd, float), np.asarray(ref.qdd, float), float(t),
                          self.k1, self.k2, self.dbar, self.gexp, self._mode_id)
 
-
-def __getattr__(name):
-    """The compiled functions under their old names (``from admt_ros.control.smbsc import
-    min_eigenvalue``), from :mod:`.law_kernels`, imported on that first use."""
-    if name in ('min_eigenvalue', 'smbsc_law'):
-        from . import law_kernels
-        return getattr(law_kernels, name)
-    raise AttributeError(f'module {__name__!r} has no attribute {name!r}')

@@ -344,6 +344,10 @@ MARKER_TYPES = {'line_strip': Marker.LINE_STRIP, 'line_list': Marker.LINE_LIST, 
                 'cylinder': Marker.CYLINDER, 'arrow': Marker.ARROW}
 
 
+#: marker kinds drawn from their points (the pose stays the identity)
+_LIST_KINDS = ('line_strip', 'line_list', 'sphere_list', 'points', 'arrow')
+
+
 def marker_array(specs, t_ns) -> MarkerArray:
     out = MarkerArray()
     for s in specs:
@@ -357,7 +361,7 @@ def marker_array(specs, t_ns) -> MarkerArray:
         pts = np.asarray(s.points, float).reshape(-1, 3)
         if not np.all(np.isfinite(pts)):
             continue
-        if s.kind in ('line_strip', 'line_list', 'sphere_list', 'points', 'arrow'):
+        if s.kind in _LIST_KINDS:
             m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in pts]
             m.pose.orientation.w = 1.0
         else:
@@ -369,8 +373,6 @@ def marker_array(specs, t_ns) -> MarkerArray:
         out.markers.append(m)
     return out
 
-
-_LIST_KINDS = ('line_strip', 'line_list', 'sphere_list', 'points', 'arrow')
 
 
 class _Cdr:

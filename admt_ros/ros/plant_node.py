@@ -33,8 +33,6 @@ from __future__ import annotations
 
 import time
 
-from ..core.timeline import mark
-
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
@@ -50,6 +48,7 @@ from ..core.interfaces import ModelError
 from ..core.node_params import PLANT_NODE_PARAMS, PLANT_RUNTIME
 from ..core.params import ParameterError, coerce, validate
 from ..core.sim import dt_to_ns
+from ..core.timeline import mark
 from . import msgs
 from .node_util import (JitNotice, NameGuard, Throttle, close_tap, declare, emit, kind_main, params_result,
                         prewarm_plant, refuse_undeclared)
