@@ -5,8 +5,11 @@
 * ``cpu_per_message_us``: process CPU µs per message from the first put to the sealed file
   (step thread + writer thread: the put, BagWriter.write, chunking, the file writes).
 * ``writer_write_us``: wall µs per ``BagWriter.write`` alone (what the writer thread does).
-* ``marker_encode_us``: µs to encode one MarkerArray of the 3PRR (admt_ros.bag.cdr, in the writer
-  thread; rclpy's serialize_message leaves uninitialised bytes, see docs/bags.md).
+* ``marker_cdr_us``: µs from the 3PRR's marker specs to the MarkerArray's CDR bytes, written
+  directly (``msgs.marker_array_cdr``, on the plant's thread: what the plant does now).
+* ``marker_encode_us``: the path before it, side by side: the Marker objects built
+  (``msgs.marker_array``) and encoded (admt_ros.bag.cdr, which the tap's writer thread did;
+  rclpy's serialize_message leaves uninitialised bytes, see docs/bags.md).
 
 For comparison (issue 23): Fast DDS costs 18-35 µs of publisher CPU per message per subscriber on
 this machine and the recorder 45-65 µs per message taken. Interleaved, best of ``--repeats``.
@@ -68,18 +71,23 @@ def run_writer(n: int, tmp: Path) -> float:
     return (t1 - t0) / n * 1e6
 
 
-def run_marker(n: int) -> float:
+def run_marker(n: int) -> dict:
+    """µs per 3PRR MarkerArray: specs -> CDR directly, and specs -> objects -> CDR (the same bytes)."""
     from admt_ros.core import registry
     from admt_ros.ros import msgs
     from admt_ros.ros.node_util import cdr_encoder
     m = registry.plant_class('prr3')()
-    arr = msgs.marker_array(m.markers(0.0, m.initial_state()), 0)
+    specs = m.markers(0.0, m.initial_state())
     enc = cdr_encoder('visualization_msgs/msg/MarkerArray')
-    enc(arr)
+    assert msgs.marker_array_cdr(specs, 0)[0] == enc(msgs.marker_array(specs, 0))     # warm-up, and the same bytes
     t0 = time.perf_counter()
     for _ in range(n):
-        enc(arr)
-    return (time.perf_counter() - t0) / n * 1e6
+        msgs.marker_array_cdr(specs, 0)
+    t1 = time.perf_counter()
+    for _ in range(n):
+        enc(msgs.marker_array(specs, 0))
+    t2 = time.perf_counter()
+    return {'marker_cdr_us': (t1 - t0) / n * 1e6, 'marker_encode_us': (t2 - t1) / n * 1e6}
 
 
 def main(argv=None) -> int:
@@ -88,7 +96,7 @@ def main(argv=None) -> int:
     ap.add_argument('--repeats', type=int, default=5)
     a = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix='bench_tap_'))
-    best = {'put_us': [], 'cpu_per_message_us': [], 'writer_write_us': [], 'marker_encode_us': []}
+    best = {'put_us': [], 'cpu_per_message_us': [], 'writer_write_us': [], 'marker_cdr_us': [], 'marker_encode_us': []}
     try:
         run_tap(1000, tmp)                 # warm-up apart
         run_writer(1000, tmp)
@@ -97,7 +105,8 @@ def main(argv=None) -> int:
             best['put_us'].append(r['put_us'])
             best['cpu_per_message_us'].append(r['cpu_per_message_us'])
             best['writer_write_us'].append(run_writer(a.messages, tmp))
-            best['marker_encode_us'].append(run_marker(200))
+            for k, v in run_marker(200).items():
+                best[k].append(v)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     out = {'messages': a.messages, 'repeats': a.repeats, 'payload_bytes': len(_payload()[1])}

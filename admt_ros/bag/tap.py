@@ -6,13 +6,13 @@ per message per subscriber and the recorder 45-65 µs per message taken (docs/gr
 that writes what it makes needs neither (issue 23). ``admt-ros run --record`` merges the parts
 of the plant, the controller and the recorder (/diagnostics) into one bag (:func:`merge`).
 
-    tap = BagTap(directory, [(topic, type, qos, type_hash), ...], encoders={topic: fn})
+    tap = BagTap(directory, [(topic, type, qos, type_hash), ...])
     tap.put(topic, data, log_time_ns, publish_time_ns)    # the step path: one append
     tap.close()                                            # drain, seal, metadata.yaml
 
-``data`` is the exact CDR (bytes) or, for a topic with an encoder (MarkerArray), the message
-object, encoded by the writer thread (``admt_ros.bag.cdr``: zero padding, byte-identical to
-what a raw subscription receives; rclpy's ``serialize_message`` appends uninitialised bytes).
+``data`` is the exact CDR (bytes) a raw subscription receives: the nodes' codecs write it
+(``ros.msgs``; rclpy's ``serialize_message`` appends uninitialised bytes), markers included
+(``msgs.marker_array_cdr``), so the writer thread encodes nothing.
 The same :class:`~admt_ros.bag.writer.BagWriter` as the recorder's, so the same topic
 metadata, chunking, crash safety and disk-full behaviour (docs/conventions.md, "Bag faults"):
 the first failed write stops the tap, the part is sealed at its last whole chunk with a
@@ -33,13 +33,12 @@ DRAIN_S = 0.02
 
 
 class BagTap:
-    def __init__(self, directory, topics, *, encoders=None, chunk_size: int = 256 * 1024,
+    def __init__(self, directory, topics, *, chunk_size: int = 256 * 1024,
                  flush_period: float = 0.5, on_error=None):
         self.dir = Path(directory)
         self.writer = BagWriter(self.dir, chunk_size=chunk_size, flush_period=flush_period)
         for name, type_name, qos, type_hash in topics:
             self.writer.add_topic(name, type_name, qos, type_hash=type_hash)
-        self.encoders = dict(encoders or {})
         self.put_count = collections.Counter()     # put() per topic: what the node says it wrote
         self._q = collections.deque()
         self._append = self._q.append
@@ -57,7 +56,6 @@ class BagTap:
 
     def _loop(self):
         q, w = self._q, self.writer
-        enc = self.encoders
         while True:
             stop = self._stop.wait(DRAIN_S)
             while q:
@@ -65,8 +63,6 @@ class BagTap:
                 if self.error is not None:
                     continue                     # stopped writing: counted in not_recorded
                 try:
-                    if not isinstance(data, (bytes, bytearray, memoryview)):
-                        data = enc[topic](data)
                     w.write(topic, data, log_ns, pub_ns)
                 except BagWriteError as exc:
                     self._failed(str(exc))

@@ -542,7 +542,7 @@ def kind_main(kind: str, suffix: str, lookup, factory, argv=None, help_sections=
     return run_node(lambda: factory(kind), name, argv, help_sections=help_sections, prewarm=prewarm)
 
 
-def open_tap(node, directory: str, publishers, encoders=None):
+def open_tap(node, directory: str, publishers):
     """The node's own recording (``record.dir``, admt_ros.bag.tap): a bag part holding every
     message the node produces on ``publishers``' topics, with the topic metadata the recorder
     would store (QoS and type hash from the graph's publisher info, the .msg text). A directory
@@ -570,7 +570,7 @@ def open_tap(node, directory: str, publishers, encoders=None):
         log.error(f'{text}; this node stops writing its bag (it keeps running; the summary counts what is '
                   'NOT RECORDED)')
     try:
-        return BagTap(directory, topics, encoders=encoders, on_error=failed)
+        return BagTap(directory, topics, on_error=failed)
     except (BagError, OSError) as exc:
         raise ParameterError('record.dir', str(exc)) from None
 
