@@ -46,8 +46,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -180,7 +180,6 @@ def _time_cmd(code: str) -> float:
 
 
 def startup(reps: int, gates=('on',)) -> dict:
-    from admt_ros.harness import run_scenario
     parts = {
         'python_bare_s': 'pass',
         'import_rclpy_s': 'import rclpy',
@@ -218,7 +217,7 @@ def startup(reps: int, gates=('on',)) -> dict:
                 out[k2] = min(out.get(k2, 1e9), su[key])
                 out.setdefault(k2 + '_runs', []).append(su[key])
             out.setdefault('timeline' + tag + '_runs', []).append(su['timeline'])
-    for k in [k for k in out if k.endswith('_runs') and k != 'timeline_runs' and not k.startswith('timeline')]:
+    for k in [k for k in out if k.endswith('_runs') and not k.startswith('timeline')]:
         out[k[:-5] + '_median'] = statistics.median(out[k])
     for tag in ('', '_start_gate_off'):
         runs = out.get('timeline' + tag + '_runs')
@@ -497,6 +496,9 @@ def _realtime_one(s, duration, command_wait, short, record_with, floor):
     sim = float(res.signals.t[-1]) if len(res.signals) else 0.0
     sim_short = float(rs.signals.t[-1]) if len(rs.signals) else 0.0
     cpu_per_sim = (cpu - cpu_short) / (sim - sim_short) if sim > sim_short else None
+    rtf = ps.get('real_time_factor')
+    # the steady state's (start-up excluded; rtf ~1, so per wall s = per simulated s)
+    cpu_steady = steady['cpu_per_wall_s'] / rtf if steady and rtf else None
     late_g = ps.get('late_steps_after_grace')
     late_per_s = late_g / max(sim - 0.2, 1e-9) if late_g is not None and sim > 0.2 else None
     late_ok = (late_per_s is not None and floor is not None and late_per_s <= 2.0 * max(floor, 1.0))
@@ -509,9 +511,7 @@ def _realtime_one(s, duration, command_wait, short, record_with, floor):
                  'plant_error': (res.plant_error or '').splitlines()[-1:] or None, 'load_1min': load0,
                  'graph_cpu_s': cpu, 'graph_cpu_s_short_run': cpu_short,
                  'graph_cpu_per_sim_s_by_difference': cpu_per_sim,
-                 # the steady state's (start-up excluded; rtf ~1, so per wall s = per simulated s)
-                 'graph_cpu_per_sim_s': (steady['cpu_per_wall_s'] / ps['real_time_factor']
-                                         if steady and ps.get('real_time_factor') else None),
+                 'graph_cpu_per_sim_s': cpu_steady,
                  'graph_cpu_per_sim_s_by_process': steady and steady['per_process'],
                  'plant_cpu_per_sim_s': (ps['cpu_per_step_s'] / s.dt) if ps.get('cpu_per_step_s') else None,
                  # the goal: rtf >= 0.98, 0 held commands, nothing lost and late steps after
@@ -520,8 +520,7 @@ def _realtime_one(s, duration, command_wait, short, record_with, floor):
                                   and not ps.get('held_commands') and late_ok and not res.lost),
                  'goal_rtf_held_met': bool(ps.get('real_time_factor') and ps['real_time_factor'] >= 0.98
                                            and ps.get('held_commands') == 0 and not res.lost),
-                 'goal_cpu_met': bool(steady and ps.get('real_time_factor')
-                                      and steady['cpu_per_wall_s'] / ps['real_time_factor'] <= 1.0)}
+                 'goal_cpu_met': bool(cpu_steady is not None and cpu_steady <= 1.0)}
 
 
 def main():
