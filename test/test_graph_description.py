@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from admt_ros.core import graph, registry
+from admt_ros.core import graph
 from admt_ros.core import scenario as scn
 
 SCENARIOS = sorted(p.stem for p in scn.config_dir().joinpath('scenarios').glob('*.yaml'))

@@ -7,6 +7,7 @@ pytest.importorskip('rclpy')
 from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from admt_ros.core import scenario as scn  # noqa: E402
 from admt_ros.core.interfaces import Output  # noqa: E402
 from admt_ros.ros import msgs  # noqa: E402
 
@@ -74,8 +75,7 @@ def test_finite_vector_agrees_with_isfinite():
         assert finite_vector(a) == bool(np.isfinite(a).all()), v
 
 
-_SCENARIOS = sorted(p.stem for p in __import__('admt_ros.core.scenario', fromlist=['x']).config_dir()
-                    .joinpath('scenarios').glob('*.yaml'))
+_SCENARIOS = sorted(p.stem for p in scn.config_dir().joinpath('scenarios').glob('*.yaml'))
 
 
 @pytest.mark.parametrize('name', _SCENARIOS)
@@ -87,8 +87,6 @@ def test_marker_array_cdr_is_the_serialised_marker_array(name):
     from rclpy.serialization import deserialize_message
     from visualization_msgs.msg import MarkerArray
 
-    from admt_ros.core import scenario as scn
-    from admt_ros.ros import msgs
     from admt_ros.ros.node_util import cdr_encoder
     enc = cdr_encoder('visualization_msgs/msg/MarkerArray')
     s = scn.load(name)
@@ -110,7 +108,6 @@ def test_marker_array_cdr_skips_non_finite_markers_and_encodes_empty():
     import numpy as np
 
     from admt_ros.core.interfaces import MarkerSpec
-    from admt_ros.ros import msgs
     from admt_ros.ros.node_util import cdr_encoder
     enc = cdr_encoder('visualization_msgs/msg/MarkerArray')
     specs = [MarkerSpec('a', 0, 'line_strip', np.array([[0.0, 0.0, 0.0], [1.0, np.nan, 0.0]])),
