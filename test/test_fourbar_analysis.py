@@ -65,16 +65,27 @@ def test_bag_analyzer_matches_batch_metrics():
     assert nl.count_onsets(res.outputs['clearance'][:, 3]) <= bag['impacts']
 
 
-def test_parallel_sweep_equals_serial():
+def test_parallel_sweeps_on_one_engine_equal_serial():
+    """Two maps on one engine (as `reproduce fourbar` runs its sweeps): the same workers serve
+    both, and the rows equal the serial ones."""
+    from admt_ros.sweep.engine import make_engine
     vals = [0.5, 4.05]
     base = {'configuration': 'clearance_compliant'}
-    par = fs.sweep('compliant_stiffness', vals, base, duration=0.3, workers=2, progress=False)
+    bif = dict(values=[20.0, 70.0], base={'configuration': 'ideal'}, cycles=4, transient_cycles=1, progress=False)
+    with make_engine(2, warm_up=nl.WARM_UP) as eng:
+        par = fs.sweep('compliant_stiffness', vals, base, duration=0.3, progress=False, engine=eng)
+        pool = eng._pool
+        bif_par = fs.bifurcation('crank_speed_rpm', engine=eng, **bif)
+        assert pool is not None and eng._pool is pool and len(eng.worker_info) == 2
+    assert eng._pool is None                        # closed by the with, not by a map
     ser = fs.sweep('compliant_stiffness', vals, base, duration=0.3, workers=1, progress=False)
     for a, b in zip(par, ser):
         assert a['impacts'] == b['impacts']
         assert a['max_contact_force_n'] == b['max_contact_force_n']
     direct = nl.fourbar_metrics(FourBarPlant(configuration='clearance_compliant', compliant_stiffness=0.5).run(0.3))
     assert par[0]['impacts'] == direct['impacts']
+    bif_ser = fs.bifurcation('crank_speed_rpm', workers=1, **bif)
+    assert all(np.array_equal(a, b) for a, b in zip(bif_par['points'], bif_ser['points']))
 
 
 def test_bifurcation_of_the_ideal_linkage_is_a_single_point():

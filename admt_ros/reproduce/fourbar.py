@@ -64,7 +64,7 @@ def _cases(extra=None):
     return out, runs
 
 
-def _ensemble(n, workers, progress, scheduler=None):
+def _ensemble(n, workers, progress, scheduler=None, engine=None):
     """The clearance cases rerun with rtol in [1e-9, 1e-8] (perturbations at the tolerance level)."""
     from ..analysis.nonlinear import _run_case
     from .fourbar_sweeps import parallel_map
@@ -73,7 +73,7 @@ def _ensemble(n, workers, progress, scheduler=None):
     for c in ('clearance', 'clearance_compliant'):
         jobs = [{'rtol': float(r), 'atol': float(r) * 1e-2} for r in rtols]
         res = parallel_map(_run_case, [(dict(configuration=c, **j), DURATION, 1e-3, 0) for j in jobs],
-                           workers, progress, desc=f'ensemble {c}', scheduler=scheduler)
+                           workers, progress, desc=f'ensemble {c}', scheduler=scheduler, engine=engine)
         d = {'rtol': rtols}
         for k in KEYS:
             v = np.array([r[k] for r in res], float)
@@ -114,7 +114,6 @@ def run(args) -> int:
     t_start = time.time()
     workers = args.workers or None
     progress = not args.no_progress
-    sched = {'scheduler': args.scheduler}
     cases, runs = _cases()
     by = {c['case']: c for c in cases}
     m_cl = runs['clearance'][0]
@@ -124,8 +123,6 @@ def run(args) -> int:
     # alternative reading of the printed Theta = 441 pi/180 (44.1 deg)
     alt_cases, _ = _cases({'amplitude_deg': 44.1})
     alt = {c['case']: c for c in alt_cases}
-
-    ens = _ensemble(args.ensemble, workers, progress, **sched) if args.ensemble > 1 else {}
 
     K, D, c = m_cl.hertz_K, m_cl.p[17], m_cl.params['clearance']
     paper_lo, paper_hi = _indentation(PAPER['clearance']['max_contact_force_n'], K, D)
@@ -141,25 +138,31 @@ def run(args) -> int:
     indentation['hertz_stiffness_nu_0_3'] = hertz_stiffness(m_cl.params['bearing_radius'], m_cl.journal_radius,
                                                             [207e9, 207e9], [0.3, 0.3])
 
-    # Fig. 17: impacts vs compliant stiffness
-    ks = [0.0, 0.25, 0.5, 1, 2, 3, 4, 4.05, 5, 6, 8, 10, 15, 20] if not args.quick else [0.0, 1, 4.05, 10, 20]
-    fig17 = fs.impacts_vs_stiffness(ks, workers=workers, progress=progress, **sched)
+    # one engine for every sweep below (ensemble, Fig. 17, the bifurcations): its workers start and
+    # warm once (a pool per sweep cost 15 s of CPU more than the sweeps' own work on two cores)
+    from ..sweep.engine import make_engine
+    with make_engine(workers, args.scheduler, warm_up=nl.WARM_UP) as eng:
+        ens = _ensemble(args.ensemble, workers, progress, engine=eng) if args.ensemble > 1 else {}
 
-    # bifurcation diagrams (coupler velocity at the drive period after a transient)
-    cyc, tr = (30, 10) if not args.quick else (12, 4)
-    nval = 16 if not args.quick else 5
-    bif = {}
-    for case in ('clearance', 'clearance_compliant'):
-        base = {'configuration': case}
-        bif[case] = {
-            'clearance': fs.bifurcation('clearance', list(np.linspace(1e-4, 8e-4, nval)), base, cyc, tr,
-                                        workers=workers, progress=progress, **sched),
-            'crank_speed_rpm': fs.bifurcation('crank_speed_rpm', list(np.linspace(20, 150, nval)), base, cyc, tr,
-                                              workers=workers, progress=progress, **sched),
-        }
-    bif['clearance_compliant']['compliant_stiffness'] = fs.bifurcation(
-        'compliant_stiffness', list(np.linspace(0.0, 20.0, nval)), {'configuration': 'clearance_compliant'}, cyc,
-        tr, workers=workers, progress=progress, **sched)
+        # Fig. 17: impacts vs compliant stiffness
+        ks = [0.0, 0.25, 0.5, 1, 2, 3, 4, 4.05, 5, 6, 8, 10, 15, 20] if not args.quick else [0.0, 1, 4.05, 10, 20]
+        fig17 = fs.impacts_vs_stiffness(ks, workers=workers, progress=progress, engine=eng)
+
+        # bifurcation diagrams (coupler velocity at the drive period after a transient)
+        cyc, tr = (30, 10) if not args.quick else (12, 4)
+        nval = 16 if not args.quick else 5
+        bif = {}
+        for case in ('clearance', 'clearance_compliant'):
+            base = {'configuration': case}
+            bif[case] = {
+                'clearance': fs.bifurcation('clearance', list(np.linspace(1e-4, 8e-4, nval)), base, cyc, tr,
+                                            workers=workers, progress=progress, engine=eng),
+                'crank_speed_rpm': fs.bifurcation('crank_speed_rpm', list(np.linspace(20, 150, nval)), base, cyc, tr,
+                                                  workers=workers, progress=progress, engine=eng),
+            }
+        bif['clearance_compliant']['compliant_stiffness'] = fs.bifurcation(
+            'compliant_stiffness', list(np.linspace(0.0, 20.0, nval)), {'configuration': 'clearance_compliant'}, cyc,
+            tr, workers=workers, progress=progress, engine=eng)
 
     conv = convergence_table(with_scipy=not args.quick)
 

@@ -1,6 +1,7 @@
 """Four-bar sweeps on the sweep engine: :func:`sweep` (metrics against one parameter),
 :func:`bifurcation` (Poincare points against one parameter) and :func:`impacts_vs_stiffness`
-(Fig. 17). The cells are :mod:`admt_ros.analysis.nonlinear`'s (``_run_case``,
+(Fig. 17). ``engine`` (any of them): an engine already made, shared by several maps (the
+reproduction's: its workers start and warm once). The cells are :mod:`admt_ros.analysis.nonlinear`'s (``_run_case``,
 :func:`~admt_ros.analysis.nonlinear.poincare_cell`); this module only maps them over local
 processes or a Dask cluster (``scheduler``), so analysis never imports the sweep engine.
 """
@@ -15,11 +16,14 @@ from ..analysis import nonlinear as nl
 
 
 def parallel_map(fn: Callable, items: Sequence, workers: int | None = None, progress: bool = True,
-                 desc: str = 'sweep', scheduler: str | None = None) -> list:
+                 desc: str = 'sweep', scheduler: str | None = None, engine=None) -> list:
     """Map over the sweep engine (admt_ros.sweep: local processes, default all cores, or the Dask
-    cluster at ``scheduler``), keeping order, with progress."""
+    cluster at ``scheduler``), keeping order, with progress. ``engine``: one already made
+    (:func:`make_engine`), shared by several maps so that its workers start and warm once."""
     from ..sweep.engine import map_cells
     items = list(items)
+    if engine is not None:
+        return map_cells(fn, items, engine=engine, progress=progress, desc=desc)
     workers = workers or os.cpu_count() or 1
     if len(items) <= 1 and not scheduler:
         workers = 1
@@ -33,7 +37,7 @@ def _poincare_task(kw):
 
 def sweep(name: str, values: Sequence, base: Mapping | None = None, duration: float = 5.16, dt: float = 1e-3,
           transient_cycles: int = 0, workers: int | None = None, progress: bool = True,
-          scheduler: str | None = None) -> list[dict]:
+          scheduler: str | None = None, engine=None) -> list[dict]:
     """Run the four-bar for every value of parameter ``name`` (other params from ``base``), on the
     sweep engine (local processes, or the Dask cluster at ``scheduler``)."""
     base = dict(base or {})
@@ -42,7 +46,8 @@ def sweep(name: str, values: Sequence, base: Mapping | None = None, duration: fl
         p = dict(base)
         p[name] = v
         jobs.append((p, duration, dt, transient_cycles))
-    res = parallel_map(nl._run_case, jobs, workers, progress, desc=f'sweep {name}', scheduler=scheduler)
+    res = parallel_map(nl._run_case, jobs, workers, progress, desc=f'sweep {name}', scheduler=scheduler,
+                       engine=engine)
     for v, r in zip(values, res):
         r['value'] = v
     return res
@@ -50,7 +55,7 @@ def sweep(name: str, values: Sequence, base: Mapping | None = None, duration: fl
 
 def bifurcation(name: str, values: Sequence, base: Mapping | None = None, cycles: int = 30,
                 transient_cycles: int = 10, dt: float = 1e-3, workers: int | None = None,
-                progress: bool = True, scheduler: str | None = None) -> dict:
+                progress: bool = True, scheduler: str | None = None, engine=None) -> dict:
     """Bifurcation diagram: stroboscopic coupler velocity after the transient vs a parameter.
 
     Returns {'values': [...], 'points': [array of omega3 per value], 'distinct': [...]}.
@@ -61,19 +66,21 @@ def bifurcation(name: str, values: Sequence, base: Mapping | None = None, cycles
         p = dict(base)
         p[name] = v
         jobs.append(dict(p, cycles=cycles, transient_cycles=transient_cycles, dt=dt))
-    res = parallel_map(_poincare_task, jobs, workers, progress, desc=f'bifurcation {name}', scheduler=scheduler)
+    res = parallel_map(_poincare_task, jobs, workers, progress, desc=f'bifurcation {name}', scheduler=scheduler,
+                       engine=engine)
     pts = [np.asarray(r['poincare_omega3']) for r in res]
     return {'parameter': name, 'values': list(values), 'points': pts,
             'distinct': [nl.distinct_points(p) for p in pts], 'impacts': [r['impacts'] for r in res]}
 
 
 def impacts_vs_stiffness(stiffnesses: Sequence[float], base: Mapping | None = None, duration: float = 5.16,
-                         workers: int | None = None, progress: bool = True, scheduler: str | None = None) -> dict:
+                         workers: int | None = None, progress: bool = True, scheduler: str | None = None,
+                         engine=None) -> dict:
     """Fig. 17: impacts (and peaks) against the compliant joint stiffness K1."""
     base = dict(base or {})
     base.setdefault('configuration', 'clearance_compliant')
     res = sweep('compliant_stiffness', list(stiffnesses), base, duration, workers=workers, progress=progress,
-                scheduler=scheduler)
+                scheduler=scheduler, engine=engine)
     return {'stiffness': list(stiffnesses), 'impacts': [r['impacts'] for r in res],
             'max_contact_force_n': [r['max_contact_force_n'] for r in res],
             'follower_max_accel_rad_s2': [r['follower_max_accel_rad_s2'] for r in res]}
