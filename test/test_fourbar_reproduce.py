@@ -12,8 +12,10 @@ from admt_ros.models.fourbar import FourBarPlant
 def test_reproduce_fourbar_json(tmp_path, capsys):
     out = tmp_path / 'fb.json'
     plots = tmp_path / 'plots'
-    assert main(['reproduce', 'fourbar', '--quick', '--ensemble', '0', '--json', str(out), '--no-progress',
-                 '--plots', str(plots)]) == 0
+    # one process (--workers 1): the sweeps' pool is test_fourbar_analysis's, and its start-up
+    # is CPU the suite's other workers need
+    assert main(['reproduce', 'fourbar', '--quick', '--ensemble', '0', '--workers', '1', '--json', str(out),
+                 '--no-progress', '--plots', str(plots)]) == 0
     text = capsys.readouterr().out
     assert 'Table 4' in text and '9988' in text
     data = json.loads(out.read_text())
