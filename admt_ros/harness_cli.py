@@ -67,6 +67,9 @@ def summarize(s, args, res) -> dict:
                'plant_error': res.plant_error, 'returncodes': res.returncodes,
                'topics': dict(res.received), 'topics_source': 'bag' if res.record_dir else 'collected',
                'lost': {t: {'reported': a, 'received': b} for t, (a, b) in res.lost.items()}}
+    if summary['time_mode'] == 'realtime':       # ros/scheduling.py: SCHED_FIFO, refused or given back
+        cs = getattr(res, 'controller_stats', None) or {}
+        summary['scheduling'] = {'plant': ps.get('scheduling'), **({'controller': cs.get('scheduling')} if cs else {})}
     if res.record_dir:
         summary['record_with'] = res.record_with
         summary['record_merge_problems'] = list((res.record_merge or {}).get('problems', []))
@@ -123,6 +126,9 @@ def human_summary(s, summary: dict, sig) -> list[str]:
     if summary['time_mode'] == 'realtime':
         rt += (f"; late steps {summary['late_steps']} ({summary['late_steps_after_grace']} after the start-up grace), "
                f"max lateness {_g(summary['max_lateness_s'], 's', 3)}, held commands {summary['held_commands']}")
+        sched = {k: v for k, v in (summary.get('scheduling') or {}).items() if v}
+        if sched:
+            rt += '; scheduling ' + ', '.join(f'{k} {v}' for k, v in sched.items())
     out.append(rt)
     faults = {k: summary.get(k) for k in ('rejected_commands', 'foreign_commands', 'stale_commands',
                                           'foreign_commands_seen')}

@@ -511,3 +511,14 @@ def test_realtime_console_script_keeps_the_schedule_in_its_spin_loop():
     assert res.plant_error is None and res.plant_exit == 0 and len(res.signals) == 301
     assert ps['steps'] == 300 and ps['real_time_factor'] > 0    # its value: bench_graph (no rate asserted here)
     assert ps['max_lateness_s'] >= 0.0 and ps['held_commands'] >= 0 and ps['controller'] == '/continuum/fl_controller'
+    # SCHED_FIFO 50 for both node processes where this machine allows it (checked here on a
+    # child of our own), else the refusal, named (ros/scheduling.py)
+    import subprocess
+    import sys
+    allowed = subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, '
+                              'os.sched_param(50))'], capture_output=True).returncode == 0
+    for stats in (ps, res.controller_stats):
+        if allowed:
+            assert stats['scheduling'] == 'SCHED_FIFO 50'
+        else:
+            assert stats['scheduling'].startswith('normal (SCHED_FIFO 50 refused: not permitted')

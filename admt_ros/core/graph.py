@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 from . import registry
 from . import scenario as scn
+from .node_params import PLANT_NODE_PARAMS
 
 #: message type of each core ``Output.kind`` (the ROS shell maps the same keys to classes)
 OUTPUT_TYPE_NAMES = {'point': 'geometry_msgs/msg/PointStamped', 'pose': 'geometry_msgs/msg/PoseStamped',
@@ -171,6 +172,8 @@ def node_specs(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all
               'reference_horizon': float(s.duration)}
         if tap:
             cp['record.dir'] = str(parts['controller'])
+        if s.mode == 'realtime':         # the plant's SCHED_FIFO priority for its controller too
+            cp['thread_priority'] = int(node_params.get('thread_priority', next(p.default for p in PLANT_NODE_PARAMS if p.name == 'thread_priority')))
         cp.update({k: v for k, v in law.items() if not k.startswith('model.')})
         # the controller's own model: the plant's parameters, then its model.* overrides
         model = dict(model_params)

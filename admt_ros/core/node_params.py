@@ -41,6 +41,10 @@ PLANT_NODE_PARAMS = (
           "recorder's writer; closed on SIGINT/SIGTERM and at the end (empty: off; admt-ros run --record sets it)",
           '', 'str'),
     Param('exit_on_end', True, 'exit when duration is reached (false: stay, ~/reset starts again)', '', 'bool'),
+    Param('thread_priority', 50, 'realtime mode: SCHED_FIFO priority of every thread of the node\'s process (DDS '
+          'included), as ros2_control\'s controller_manager asks for its loop; given back if the process uses more '
+          'than 90% of a core over 1 s; refused by the system: WARN and normal scheduling (0: normal scheduling; '
+          'lockstep always runs with it)', '', 'int', min=0, max=99),
 )
 PLANT_RUNTIME = ('real_time_factor', 'command_timeout', 'command_wait', 'lockstep_timeout')
 
@@ -65,4 +69,7 @@ CONTROLLER_NODE_PARAMS = (
           'in this directory (created; must be new or empty), whether or not anyone subscribes, through the '
           "recorder's writer; closed on SIGINT/SIGTERM and at the end (empty: off; admt-ros run --record sets it)",
           '', 'str'),
+    Param('thread_priority', 0, 'SCHED_FIFO priority of every thread of the node\'s process (0: normal '
+          'scheduling); admt-ros run and the generated launch files give a realtime graph\'s controller the '
+          'plant\'s (see the plant\'s thread_priority)', '', 'int', min=0, max=99),
 )

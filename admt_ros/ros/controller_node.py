@@ -116,6 +116,8 @@ class ControllerNode(Node):
         cfg.update(validate(CONTROLLER_NODE_PARAMS, declare(self, CONTROLLER_NODE_PARAMS, read_only=True), where=name))
         self.cfg = cfg
         self.plant_kind = plant_kind
+        self.thread_priority = cfg['thread_priority']      # run_node asks for it (ros/scheduling.py)
+        self.scheduling = None
         # the controller's own plant model: plant defaults + model.* overrides, masses scaled
         from .node_util import overrides_with_prefix
         model_over = overrides_with_prefix(self, 'model.')
@@ -291,6 +293,8 @@ class ControllerNode(Node):
                 v[f'written:{topic}'] = n
             if self._tap.error:            # a failed write (disk full): in every status from then on
                 v['record_error'] = self._tap.error
+        if self.scheduling is not None:
+            v['scheduling'] = self.scheduling.state
         return v
 
     def _diagnostics(self, level, message):

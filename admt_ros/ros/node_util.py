@@ -498,6 +498,7 @@ def run_node(make_node, name: str, argv=None, after=None, help_sections=None, pr
         except ParameterError as exc:
             return fail(name, exc)
         mark('node: made')
+        sched = start_scheduling(node)
         ex = EventsExecutor()
         ex.add_node(node)
         # what start-up built (modules, compiled kernels, the node) leaves the collector's reach: a
@@ -508,6 +509,11 @@ def run_node(make_node, name: str, argv=None, after=None, help_sections=None, pr
         try:
             while rclpy.ok() and not stop['flag'] and not getattr(node, 'finished', False):
                 ex.spin_once(timeout_sec=poll() if poll is not None else 0.1)
+                if sched.fifo:
+                    why = sched.check()
+                    if why is not None:
+                        _scheduling_warning(node, f'SCHED_FIFO {sched.priority} given back (normal scheduling '
+                                                  f'from now on): {why}')
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         refusal = getattr(node, 'refusal', None)
@@ -530,6 +536,35 @@ def run_node(make_node, name: str, argv=None, after=None, help_sections=None, pr
     finally:
         if rclpy.ok():
             rclpy.shutdown()
+
+
+def start_scheduling(node):
+    """SCHED_FIFO ``node.thread_priority`` for every thread of this process when the node asks
+    (ros/scheduling.py); the outcome is logged, a refusal also on /diagnostics, and
+    ``node.scheduling.state`` is in the node's statistics."""
+    from .scheduling import Scheduling
+    sched = Scheduling()
+    node.scheduling = sched
+    prio = int(getattr(node, 'thread_priority', 0) or 0)
+    if prio > 0:
+        why = sched.request(prio)
+        if why is None:
+            node.get_logger().info(f'scheduling: SCHED_FIFO {prio} for every thread of this process')
+        else:
+            _scheduling_warning(node, f'SCHED_FIFO {prio} refused ({why}): normal scheduling; late steps are '
+                                      'likelier on a busy machine')
+    return sched
+
+
+def _scheduling_warning(node, text):
+    from diagnostic_msgs.msg import DiagnosticStatus
+    node.get_logger().warning(text)
+    diag = getattr(node, '_diagnostics', None)
+    if diag is not None:
+        try:
+            diag(DiagnosticStatus.WARN, text)
+        except Exception:  # noqa: BLE001 - a report must not stop the node
+            pass
 
 
 def kind_main(kind: str, suffix: str, lookup, factory, argv=None, help_sections=None, prewarm=None) -> int:

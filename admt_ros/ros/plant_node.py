@@ -89,6 +89,9 @@ class PlantNode(Node):
         dur = self.cfg['duration']
         self.n_steps = int(round(dur * 1e9 / self.dt_ns)) if dur > 0 else None
         self.lockstep = self.cfg['time_mode'] == 'lockstep'
+        # run_node asks for it (ros/scheduling.py); lockstep steps as fast as it can: never FIFO
+        self.thread_priority = 0 if self.lockstep else self.cfg['thread_priority']
+        self.scheduling = None
         nu = len(m.input_names)
         self.wait_cmd = self.cfg['wait_for_command'] and nu > 0 and m.needs_command
         self.field = getattr(m, 'command_field', 'effort')
@@ -520,6 +523,8 @@ class PlantNode(Node):
             v['max_lateness_s'] = self.stepper.max_late
         v.update((key, c[key]) for key in COUNTS if key != 'steps')     # the stepper's counts
         v['controller'] = self.bound or ('(unbound: any publisher)' if self.unbound else '')
+        if self.scheduling is not None:
+            v['scheduling'] = self.scheduling.state
         if self.bound is not None:
             v['unattributable_commands'] = c['unattributable_commands']
             if self._others:
