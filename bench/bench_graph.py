@@ -357,10 +357,27 @@ def _steal_s() -> float:
 
 
 def platform(seconds: float, period: float = 1e-3) -> dict:
-    """A busy loop's gaps and a sleep-paced loop's late steps over ``seconds`` each (no ROS)."""
+    """A busy loop's gaps and a sleep-paced loop's late steps over ``seconds`` each (no ROS);
+    the paced loop also at SCHED_FIFO 50 where allowed (what the real-time nodes ask for)."""
+    out = _platform(seconds, period)
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(50))
+    except (PermissionError, AttributeError):
+        out['paced_fifo'] = 'SCHED_FIFO refused'
+        return out
+    try:
+        f = _platform(seconds, period, busy=False)
+    finally:
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    out['paced_fifo_late_steps_per_s'] = f['paced_late_steps_per_s']
+    out['paced_fifo_max_lateness_s'] = f['paced_max_lateness_s']
+    return out
+
+
+def _platform(seconds: float, period: float = 1e-3, busy: bool = True) -> dict:
     st0 = _steal_s()
     t = time.monotonic()
-    end = t + seconds
+    end = t + (seconds if busy else 0.0)
     gaps = []
     while t < end:
         n = time.monotonic()
@@ -413,7 +430,7 @@ def _children_cpu() -> dict:
     return out
 
 
-def _run_record(s, duration, command_wait, record_with='nodes', steady=False):
+def _run_record(s, duration, command_wait, record_with='nodes', steady=False, priority=None):
     """One realtime --record run of scenario s; (result, CPU seconds of the graph's processes,
     and with ``steady`` the graph's CPU per second of wall time in the steady state: every
     node process's CPU (/proc) sampled 0.3 s after the plant's first step (its start-up
@@ -429,11 +446,17 @@ def _run_record(s, duration, command_wait, record_with='nodes', steady=False):
         c0 = _children_cpu_s()
         box = {}
 
+        pp = {} if command_wait is None else {'command_wait': command_wait}
+        cp = None
+        if priority is not None:                    # both nodes (what graph.build gives a controller)
+            pp['thread_priority'] = priority
+            cp = {'thread_priority': priority} if s.controller is not None else None
+
         def go():
             try:
                 box['res'] = run_scenario(s, mode='subprocess', duration=duration, time_mode='realtime',
                                           record_dir=Path(tmp) / 'bag', record_with=record_with,
-                                          plant_params=None if command_wait is None else {'command_wait': command_wait})
+                                          plant_params=pp or None, controller_params=cp)
             except Exception as exc:        # noqa: BLE001 - re-raised below
                 box['err'] = exc
         th = threading.Thread(target=go)
@@ -462,7 +485,7 @@ def _run_record(s, duration, command_wait, record_with='nodes', steady=False):
 
 
 def realtime(duration: float, names=None, command_wait=None, short=0.1, variants=('nodes',),
-             floor=None) -> dict:
+             floor=None, priorities=(None,)) -> dict:
     """Every scenario (or ``names``) in realtime with --record, and the graph's CPU per simulated
     second: the CPU time of the graph's processes (plant, controller, recorder: the bench's
     children, from getrusage) of the ``duration`` run less that of a ``short`` run of the same
@@ -470,24 +493,28 @@ def realtime(duration: float, names=None, command_wait=None, short=0.1, variants
     over the simulated time between them. ``variants``: the ``record_with`` ways, run one after
     the other for each scenario (interleaved); with more than one, each scenario's entry holds
     one result per variant. ``floor``: the platform's paced late steps per second, measured in
-    the same run: the goal allows late steps after the grace up to twice it."""
+    the same run: the goal allows late steps after the grace up to twice it. ``priorities``: the
+    plant's ``thread_priority`` values (None: the node's default), interleaved like the variants;
+    with more than one, the entries are keyed ``<variant> thread_priority <p>``."""
     from admt_ros.core import scenario as scn
     out = {}
+    ways = [(v, p) for v in variants for p in priorities]
     for name in names or scn.list_scenarios():
         s = scn.load(name)
-        per = {v: _realtime_one(s, duration, command_wait, short, v, floor) for v in variants}
-        out[name] = per[variants[0]] if len(variants) == 1 else per
+        per = {(v if len(priorities) == 1 else f'{v} thread_priority {p}'):
+               _realtime_one(s, duration, command_wait, short, v, floor, p) for v, p in ways}
+        out[name] = next(iter(per.values())) if len(ways) == 1 else per
     return out
 
 
-def _realtime_one(s, duration, command_wait, short, record_with, floor):
+def _realtime_one(s, duration, command_wait, short, record_with, floor, priority=None):
     load0 = _load()
     d = min(duration, s.duration)
     try:
         # short runs before and after: the lesser (a first run may compile kernels into the cache)
-        rs, cpu_short, _ = _run_record(s, min(short, d / 2), command_wait, record_with)
-        res, cpu, steady = _run_record(s, d, command_wait, record_with, steady=True)
-        rs2, cpu_short2, _ = _run_record(s, min(short, d / 2), command_wait, record_with)
+        rs, cpu_short, _ = _run_record(s, min(short, d / 2), command_wait, record_with, priority=priority)
+        res, cpu, steady = _run_record(s, d, command_wait, record_with, steady=True, priority=priority)
+        rs2, cpu_short2, _ = _run_record(s, min(short, d / 2), command_wait, record_with, priority=priority)
     except Exception as exc:          # noqa: BLE001 - reported, the bench goes on
         return {'error': str(exc).splitlines()[0]}
     if cpu_short2 < cpu_short:
@@ -503,6 +530,7 @@ def _realtime_one(s, duration, command_wait, short, record_with, floor):
     late_per_s = late_g / max(sim - 0.2, 1e-9) if late_g is not None and sim > 0.2 else None
     late_ok = (late_per_s is not None and floor is not None and late_per_s <= 2.0 * max(floor, 1.0))
     return {'record_with': record_with, 'dt': s.dt, 'real_time_factor': ps.get('real_time_factor'),
+                 'scheduling': {'plant': ps.get('scheduling'), 'controller': res.controller_stats.get('scheduling')},
                  'late_steps_after_grace_per_s': late_per_s,
                  'goal_late_within_twice_the_floor': late_ok,
                  'late_steps': ps.get('late_steps'), 'late_steps_after_0.2s': ps.get('late_steps_after_grace'),
@@ -541,6 +569,9 @@ def main():
     ap.add_argument('--start-gate', default='on',
                     help="start-up runs: comma-separated on/off, interleaved (off: the harness's pre-gate order, "
                          "for the comparison; ADMT_ROS_NO_START_GATE=1)")
+    ap.add_argument('--thread-priority', default='',
+                    help="realtime runs: comma-separated plant thread_priority values, interleaved per scenario "
+                         "(0: normal scheduling; default: the node's, SCHED_FIFO 50)")
     ap.add_argument('--command-wait', type=float, default=None,
                     help="realtime runs: the plant's command_wait (default: the node's, 5 periods)")
     ap.add_argument('--peer', choices=('ping', 'ping_model', 'pong', 'cost_pub', 'cost_sub'), help=argparse.SUPPRESS)
@@ -588,7 +619,8 @@ def main():
     if not a.skip_realtime:
         out['realtime_record'] = realtime(a.realtime_duration, [n for n in a.scenarios.split(',') if n] or None,
                                           a.command_wait, variants=tuple(a.record_with.split(',')),
-                                          floor=out['platform']['paced_late_steps_per_s'])
+                                          floor=out['platform']['paced_late_steps_per_s'],
+                                          priorities=tuple(int(p) for p in a.thread_priority.split(',') if p) or (None,))
         out['realtime_record_command_wait'] = a.command_wait if a.command_wait is not None else 'node default (5)'
     out['load_1min_after'] = _load()
     print(json.dumps(out, indent=2))
