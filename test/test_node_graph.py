@@ -522,3 +522,48 @@ def test_realtime_console_script_keeps_the_schedule_in_its_spin_loop():
             assert stats['scheduling'] == 'SCHED_FIFO 50'
         else:
             assert stats['scheduling'].startswith('normal (SCHED_FIFO 50 refused: not permitted')
+
+
+def test_a_fifo_plant_that_cannot_keep_up_gives_the_core_back(ros_domain):
+    """A realtime plant asked for 1000x real time cannot keep up and steps flat out: at
+    SCHED_FIFO it would keep a core from everything else, so after 1 s over 90% of a core it
+    goes back to normal scheduling, with a WARN line, a WARN /diagnostics status and the state in
+    its summary (ros/scheduling.py). Where FIFO is refused here, the refusal is what it says."""
+    import sys
+
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+    from admt_ros.ros.msgs import QOS
+    allowed = subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, '
+                              'os.sched_param(50))'], capture_output=True).returncode == 0
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
+    plant = subprocess.Popen(node_command('fourbar_plant') + [
+        '--ros-args', '-p', 'time_mode:=realtime', '-p', 'real_time_factor:=1000.0', '-p', 'wait_for_command:=false',
+        '-p', 'marker_period:=0.0', '-p', 'diagnostics_period:=0.0', '-p', 'wait_for_diagnostics:=1'],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    g = Graph(ros_domain)
+    diag = []
+    said = 'given back' if allowed else 'refused'
+    try:
+        n = g.add(rclpy.create_node('watcher', context=g.ctx))
+        n.create_subscription(DiagnosticArray, '/diagnostics', diag.append, QOS)
+        # every status carries the state (the refusal's own status may come before we match)
+        assert g.until(lambda: any(kv.key == 'scheduling' and said in kv.value
+                                   for a in diag for st in a.status for kv in st.values), 90), \
+            f'no /diagnostics status with a scheduling {said!r}'
+    finally:
+        g.close()
+        plant.send_signal(signal.SIGINT)
+        try:
+            out, err = plant.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            plant.kill()
+            raise
+    assert plant.returncode == 0
+    if allowed:
+        st = next(st for a in diag for st in a.status if said in st.message)
+        assert st.level == DiagnosticStatus.WARN
+    warn = [ln for ln in err.splitlines() if '[WARN]' in ln and 'SCHED_FIFO 50' in ln]
+    assert len(warn) == 1 and said in warn[0], err[-2000:]
+    last = [ln for ln in err.splitlines() if 'stopped (running, by SIGINT/SIGTERM)' in ln]
+    assert len(last) == 1 and f'scheduling normal (SCHED_FIFO 50 {said}' in last[0]

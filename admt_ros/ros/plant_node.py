@@ -613,6 +613,8 @@ class PlantNode(Node):
                                                     f'{c["held_commands"]}' if not self.lockstep else '') +
                 f', commands rejected {c["rejected_commands"]}, foreign '
                 f'{c["foreign_commands"]}, stale {c["stale_commands"]}')
+        if not self.lockstep and s.get('scheduling'):
+            text += f', scheduling {s["scheduling"]}'
         if self.unbound:
             text += (f', unbound {c["unbound_commands"]} from ' +
                      (', '.join(f'{w} ({n})' for w, n in self._senders.items()) or 'nobody'))
