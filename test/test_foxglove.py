@@ -106,6 +106,9 @@ def trigger_answer(events, service, data):
 
 PLAN = [
     {'op': 'subscribe', 'topics': [f'{NS}/joint_states', f'{NS}/frame_transforms', f'{NS}/markers']},
+    # the run starts paused (start_paused): it goes only once this client is subscribed, so what
+    # the client sees does not depend on how fast it and the view came up beside the graph
+    {'op': 'call', 'service': f'{PLANT}/pause', 'request': b64(b'\x00\x01\x00\x00\x00')},
     {'op': 'wait_messages', 'topic': f'{NS}/joint_states', 'count': 50},
     {'op': 'wait_messages', 'topic': f'{NS}/frame_transforms', 'count': 3},
     {'op': 'call', 'service': f'{PLANT}/pause', 'request': b64(b'\x00\x01\x00\x00\x01')},
@@ -146,7 +149,11 @@ def live(tmp_path_factory):
         if name == 'ros2':
             ros2['set'] = ros2_param_set(domain, K1.rpartition('.')[0], 'k1', '-1.0')
             done.write_text('')
-    run = subprocess.Popen(ADMT + ['run', 'continuum_circle_smbsc', '--time-mode', 'realtime', '--duration', '3',
+    # continuum_circle_smbsc starting paused; the client's first call resumes it
+    scen = tmp / 'continuum_circle_smbsc_paused.yaml'
+    text = (ROOT / 'config' / 'scenarios' / 'continuum_circle_smbsc.yaml').read_text()
+    scen.write_text(text.replace('  params:\n', '  params:\n    start_paused: true\n', 1))
+    run = subprocess.Popen(ADMT + ['run', str(scen), '--time-mode', 'realtime', '--duration', '3',
                                    '--record', str(bag), '--json', str(tmp / 'run.json'), '--foxglove',
                                    '--foxglove-port', str(port), '--domain-id', str(domain)],
                            env=env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -244,9 +251,11 @@ def test_pause_then_step_through_the_view(live):
     ev = live['events']
     dec = decoder(ev, f'{NS}/joint_states')
     answers = [e for e in ev if e['ev'] in ('service_response', 'service_failure')]
-    assert [a['ev'] for a in answers] == ['service_response'] * 3, answers
-    pause, step, resume = (trigger_answer(ev, a['service'], a['data']) for a in answers)
+    assert [a['ev'] for a in answers] == ['service_response'] * 4, answers
+    start, pause, step, resume = (trigger_answer(ev, a['service'], a['data']) for a in answers)
     assert pause.success and step.success and resume.success, (pause, step, resume)
+    # the run's start (start_paused): asked for before its handshake ended, or once paused at t = 0
+    assert start.success and start.message in ('will start running', 'running at t = 0 s'), start
     t_pause = float(re.match(r'paused at t = (\S+) s', pause.message).group(1))
     t0, t1 = map(float, re.match(r'stepped from t = (\S+) s to t = (\S+) s', step.message).groups())
     assert t0 == pytest.approx(t_pause) and t1 == pytest.approx(t_pause + 0.001)
