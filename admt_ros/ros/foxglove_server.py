@@ -628,6 +628,12 @@ class FoxgloveServer(Node):
     def close(self):
         if self._stop:
             return
+        # one last look at the graph: a plant that has exited loses its channels before the view
+        # stops (the periodic pass may not have come round since, on a busy machine)
+        try:
+            self._discover()
+        except Exception:       # noqa: BLE001 - the graph may be going down with us
+            pass
         self._diagnostics('finished', final=True)
         self._stop = True
         self._thread.join(timeout=5)
