@@ -106,8 +106,11 @@ def trigger_answer(events, service, data):
 
 PLAN = [
     {'op': 'subscribe', 'topics': [f'{NS}/joint_states', f'{NS}/frame_transforms', f'{NS}/markers']},
-    # the run starts paused (start_paused): it goes only once this client is subscribed, so what
-    # the client sees does not depend on how fast it and the view came up beside the graph
+    # the run starts paused (start_paused) and goes only once the view's own subscriptions for
+    # this client are on the graph (the test checks them at this mark), so what the client sees
+    # does not depend on how fast it and the view came up beside the graph
+    {'op': 'mark', 'name': 'subscribed'},
+    {'op': 'wait_file', 'path': '{view_ready}'},
     {'op': 'call', 'service': f'{PLANT}/pause', 'request': b64(b'\x00\x01\x00\x00\x00')},
     {'op': 'wait_messages', 'topic': f'{NS}/joint_states', 'count': 50},
     {'op': 'wait_messages', 'topic': f'{NS}/frame_transforms', 'count': 3},
@@ -142,10 +145,14 @@ def live(tmp_path_factory):
     with ros_domain() as domain:      # a free id, given to the run (which locks it again)
         pass
     done = tmp / 'ros2_done'
-    plan = json.loads(json.dumps(PLAN).replace('{ros2_done}', str(done)))
+    ready = tmp / 'view_ready'
+    plan = json.loads(json.dumps(PLAN).replace('{ros2_done}', str(done)).replace('{view_ready}', str(ready)))
     ros2 = {}
 
     def on_mark(name):                # the graph is paused here: the real ros2 param set, then on
+        if name == 'subscribed':
+            view_subscribed(domain, [f'{NS}/joint_states', f'{NS}/markers'])
+            ready.write_text('')
         if name == 'ros2':
             ros2['set'] = ros2_param_set(domain, K1.rpartition('.')[0], 'k1', '-1.0')
             done.write_text('')
@@ -167,6 +174,28 @@ def live(tmp_path_factory):
     assert run.returncode == 0, out[-3000:]
     return {'events': events, 'out': out, 'bag': bag, 'ros2': ros2.get('set'), 'summary': json.loads((tmp / 'run.json').read_text()),
             'port': port, 'tmp': tmp}
+
+
+def view_subscribed(domain, topics, timeout=90.0):
+    """Wait until /foxglove_server's subscriptions on ``topics`` are on the graph (what a
+    client's subscribe makes it create, in its next discovery pass)."""
+    import time
+
+    import rclpy
+    from rclpy.context import Context
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=domain)
+    try:
+        node = rclpy.create_node('view_watch', context=ctx)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if all(any(i.node_name == 'foxglove_server' for i in node.get_subscriptions_info_by_topic(t))
+                   for t in topics):
+                return
+            time.sleep(0.02)
+        raise AssertionError(f'the view never subscribed {topics} within {timeout:g} s')
+    finally:
+        rclpy.shutdown(context=ctx)
 
 
 def bag_messages(bag, topic, by_stamp=True):
