@@ -106,12 +106,11 @@ def trigger_answer(events, service, data):
 
 PLAN = [
     {'op': 'subscribe', 'topics': [f'{NS}/joint_states', f'{NS}/frame_transforms', f'{NS}/markers']},
-    # the run starts paused (start_paused) and goes only once the view's own subscriptions for
-    # this client are on the graph (the test checks them at this mark), so what the client sees
-    # does not depend on how fast it and the view came up beside the graph
+    # the run starts paused (start_paused); at this mark the test resumes it once the view's own
+    # subscriptions for this client are on the graph, so what the client sees does not depend on
+    # how fast it and the view came up beside the graph
     {'op': 'mark', 'name': 'subscribed'},
     {'op': 'wait_file', 'path': '{view_ready}'},
-    {'op': 'call', 'service': f'{PLANT}/pause', 'request': b64(b'\x00\x01\x00\x00\x00')},
     {'op': 'wait_messages', 'topic': f'{NS}/joint_states', 'count': 50},
     {'op': 'wait_messages', 'topic': f'{NS}/frame_transforms', 'count': 3},
     {'op': 'call', 'service': f'{PLANT}/pause', 'request': b64(b'\x00\x01\x00\x00\x01')},
@@ -151,7 +150,7 @@ def live(tmp_path_factory):
 
     def on_mark(name):                # the graph is paused here: the real ros2 param set, then on
         if name == 'subscribed':
-            view_subscribed(domain, [f'{NS}/joint_states', f'{NS}/markers'])
+            resume_when_watched(domain, [f'{NS}/joint_states', f'{NS}/markers'])
             ready.write_text('')
         if name == 'ros2':
             ros2['set'] = ros2_param_set(domain, K1.rpartition('.')[0], 'k1', '-1.0')
@@ -176,24 +175,43 @@ def live(tmp_path_factory):
             'port': port, 'tmp': tmp}
 
 
-def view_subscribed(domain, topics, timeout=90.0):
-    """Wait until /foxglove_server's subscriptions on ``topics`` are on the graph (what a
-    client's subscribe makes it create, in its next discovery pass)."""
+def resume_when_watched(domain, topics, timeout=90.0):
+    """Wait until /foxglove_server's subscriptions on ``topics`` are on the graph (what a client's
+    subscribe makes it create, in its next discovery pass), then resume the paused plant
+    (``~/pause`` false) until its states run. The request is sent again every 2 s while no state
+    after t = 0 has come: a service answer (or request) sent before both sides of a just-made
+    client have matched can be lost, and pause(false) twice is the same as once."""
     import time
 
     import rclpy
     from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import SetBool
+
+    from admt_ros.ros.msgs import QOS
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
     try:
         node = rclpy.create_node('view_watch', context=ctx)
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
         end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            if all(any(i.node_name == 'foxglove_server' for i in node.get_subscriptions_info_by_topic(t))
-                   for t in topics):
-                return
+        while not all(any(i.node_name == 'foxglove_server' for i in node.get_subscriptions_info_by_topic(t))
+                      for t in topics):
+            assert time.monotonic() < end, f'the view never subscribed {topics} within {timeout:g} s'
             time.sleep(0.02)
-        raise AssertionError(f'the view never subscribed {topics} within {timeout:g} s')
+        running = []
+        node.create_subscription(JointState, f'{NS}/joint_states',
+                                 lambda m: running.append(1) if stamp(m) > 0 else None, QOS)
+        cli = node.create_client(SetBool, f'{PLANT}/pause')
+        sent = None
+        while not running:
+            assert time.monotonic() < end, f'{PLANT} did not run within {timeout:g} s of ~/pause false'
+            if cli.service_is_ready() and (sent is None or time.monotonic() - sent > 2.0):
+                cli.call_async(SetBool.Request(data=False))
+                sent = time.monotonic()
+            ex.spin_once(timeout_sec=0.05)
     finally:
         rclpy.shutdown(context=ctx)
 
@@ -280,11 +298,9 @@ def test_pause_then_step_through_the_view(live):
     ev = live['events']
     dec = decoder(ev, f'{NS}/joint_states')
     answers = [e for e in ev if e['ev'] in ('service_response', 'service_failure')]
-    assert [a['ev'] for a in answers] == ['service_response'] * 4, answers
-    start, pause, step, resume = (trigger_answer(ev, a['service'], a['data']) for a in answers)
+    assert [a['ev'] for a in answers] == ['service_response'] * 3, answers
+    pause, step, resume = (trigger_answer(ev, a['service'], a['data']) for a in answers)
     assert pause.success and step.success and resume.success, (pause, step, resume)
-    # the run's start (start_paused): asked for before its handshake ended, or once paused at t = 0
-    assert start.success and start.message in ('will start running', 'running at t = 0 s'), start
     t_pause = float(re.match(r'paused at t = (\S+) s', pause.message).group(1))
     t0, t1 = map(float, re.match(r'stepped from t = (\S+) s to t = (\S+) s', step.message).groups())
     assert t0 == pytest.approx(t_pause) and t1 == pytest.approx(t_pause + 0.001)
