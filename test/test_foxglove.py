@@ -155,10 +155,14 @@ def live(tmp_path_factory):
         if name == 'ros2':
             ros2['set'] = ros2_param_set(domain, K1.rpartition('.')[0], 'k1', '-1.0')
             done.write_text('')
-    # continuum_circle_smbsc starting paused; the client's first call resumes it
+    # continuum_circle_smbsc starting paused (resume_when_watched resumes it), and at normal
+    # scheduling: this checks what the view forwards, not the graph's real time, and beside a
+    # graph at SCHED_FIFO the view (normal scheduling, as any user's tool) gets only what is left
+    # of the two cores (in full suite runs beside two burners it forwarded no state at all
+    # within the run's 3 s)
     scen = tmp / 'continuum_circle_smbsc_paused.yaml'
     text = (ROOT / 'config' / 'scenarios' / 'continuum_circle_smbsc.yaml').read_text()
-    scen.write_text(text.replace('  params:\n', '  params:\n    start_paused: true\n', 1))
+    scen.write_text(text.replace('  params:\n', '  params:\n    start_paused: true\n    thread_priority: 0\n', 1))
     run = subprocess.Popen(ADMT + ['run', str(scen), '--time-mode', 'realtime', '--duration', '3',
                                    '--record', str(bag), '--json', str(tmp / 'run.json'), '--foxglove',
                                    '--foxglove-port', str(port), '--domain-id', str(domain)],
