@@ -437,7 +437,7 @@ def _gone(pid: int) -> bool:
     try:
         with open(f'/proc/{pid}/stat') as fh:
             return fh.read().rsplit(')', 1)[1].split()[0] == 'Z'   # a zombie has exited
-    except FileNotFoundError:
+    except (FileNotFoundError, ProcessLookupError):     # reaped before the open, or between it and the read
         return True
 
 
