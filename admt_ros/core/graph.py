@@ -28,6 +28,9 @@ from . import registry
 from . import scenario as scn
 from .node_params import PLANT_NODE_PARAMS
 
+#: the plant node's default ``thread_priority`` (ros/scheduling.py), given to a realtime controller
+_THREAD_PRIORITY = next(p.default for p in PLANT_NODE_PARAMS if p.name == 'thread_priority')
+
 #: message type of each core ``Output.kind`` (the ROS shell maps the same keys to classes)
 OUTPUT_TYPE_NAMES = {'point': 'geometry_msgs/msg/PointStamped', 'pose': 'geometry_msgs/msg/PoseStamped',
                      'imu': 'sensor_msgs/msg/Imu', 'vector': 'sensor_msgs/msg/JointState'}
@@ -173,7 +176,7 @@ def node_specs(s: scn.Scenario, *, record_dir=None, observers: str | None = 'all
         if tap:
             cp['record.dir'] = str(parts['controller'])
         if s.mode == 'realtime':         # the plant's SCHED_FIFO priority for its controller too
-            cp['thread_priority'] = int(node_params.get('thread_priority', next(p.default for p in PLANT_NODE_PARAMS if p.name == 'thread_priority')))
+            cp['thread_priority'] = int(node_params.get('thread_priority', _THREAD_PRIORITY))
         cp.update({k: v for k, v in law.items() if not k.startswith('model.')})
         # the controller's own model: the plant's parameters, then its model.* overrides
         model = dict(model_params)
