@@ -68,7 +68,7 @@ def summarize(s, args, res) -> dict:
                'topics': dict(res.received), 'topics_source': 'bag' if res.record_dir else 'collected',
                'lost': {t: {'reported': a, 'received': b} for t, (a, b) in res.lost.items()}}
     if summary['time_mode'] == 'realtime':       # ros/scheduling.py: SCHED_FIFO, refused or given back
-        cs = getattr(res, 'controller_stats', None) or {}
+        cs = res.controller_stats
         summary['scheduling'] = {'plant': ps.get('scheduling'), **({'controller': cs.get('scheduling')} if cs else {})}
     if res.record_dir:
         summary['record_with'] = res.record_with

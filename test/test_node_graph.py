@@ -513,10 +513,7 @@ def test_realtime_console_script_keeps_the_schedule_in_its_spin_loop():
     assert ps['max_lateness_s'] >= 0.0 and ps['held_commands'] >= 0 and ps['controller'] == '/continuum/fl_controller'
     # SCHED_FIFO 50 for both node processes where this machine allows it (checked here on a
     # child of our own), else the refusal, named (ros/scheduling.py)
-    import subprocess
-    import sys
-    allowed = subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, '
-                              'os.sched_param(50))'], capture_output=True).returncode == 0
+    allowed = fifo_allowed()
     for stats in (ps, res.controller_stats):
         if allowed:
             assert stats['scheduling'] == 'SCHED_FIFO 50'
@@ -529,13 +526,10 @@ def test_a_fifo_plant_that_cannot_keep_up_gives_the_core_back(ros_domain):
     SCHED_FIFO it would keep a core from everything else, so after 1 s over 90% of a core it
     goes back to normal scheduling, with a WARN line, a WARN /diagnostics status and the state in
     its summary (ros/scheduling.py). Where FIFO is refused here, the refusal is what it says."""
-    import sys
-
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
     from admt_ros.ros.msgs import QOS
-    allowed = subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, '
-                              'os.sched_param(50))'], capture_output=True).returncode == 0
+    allowed = fifo_allowed()
     env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain))
     plant = subprocess.Popen(node_command('fourbar_plant') + [
         '--ros-args', '-p', 'time_mode:=realtime', '-p', 'real_time_factor:=1000.0', '-p', 'wait_for_command:=false',
@@ -567,3 +561,11 @@ def test_a_fifo_plant_that_cannot_keep_up_gives_the_core_back(ros_domain):
     assert len(warn) == 1 and said in warn[0], err[-2000:]
     last = [ln for ln in err.splitlines() if 'stopped (running, by SIGINT/SIGTERM)' in ln]
     assert len(last) == 1 and f'scheduling normal (SCHED_FIFO 50 {said}' in last[0]
+
+
+def fifo_allowed() -> bool:
+    """Whether this machine lets a process of ours ask for SCHED_FIFO 50 (checked on a child, so
+    no thread of the test process changes its scheduling)."""
+    import sys
+    return subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, '
+                           'os.sched_param(50))'], capture_output=True).returncode == 0

@@ -1,7 +1,8 @@
 """Four-bar sweeps on the sweep engine: :func:`sweep` (metrics against one parameter),
 :func:`bifurcation` (Poincare points against one parameter) and :func:`impacts_vs_stiffness`
 (Fig. 17). ``engine`` (any of them): an engine already made, shared by several maps (the
-reproduction's: its workers start and warm once). The cells are :mod:`admt_ros.analysis.nonlinear`'s (``_run_case``,
+reproduction's: its workers start and warm once). The cells are
+:mod:`admt_ros.analysis.nonlinear`'s (``_run_case``,
 :func:`~admt_ros.analysis.nonlinear.poincare_cell`); this module only maps them over local
 processes or a Dask cluster (``scheduler``), so analysis never imports the sweep engine.
 """

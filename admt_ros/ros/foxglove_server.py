@@ -238,10 +238,9 @@ class FoxgloveServer(Node):
         self.address = f'{host}:{self.server.port}'
 
     # ------------------------------------------------------------------ discovery
-    def _discover(self):
-        if self._stop:
-            return
-        graph = dict(self.get_topic_names_and_types())
+    def _live_topics(self, graph) -> dict:
+        """topic -> type of the forwarded topics that have a publisher (our /diagnostics only
+        with another publisher on it)."""
         if self.wanted:
             topics = [t for t in self.wanted if t in graph]
         else:
@@ -251,11 +250,21 @@ class FoxgloveServer(Node):
             if self.count_publishers(t) > 0 and t != self.pub_diag.topic_name or \
                     (t == self.pub_diag.topic_name and self._foreign_diagnostics()):
                 live[t] = graph[t][0]
+        return live
+
+    def _drop_dead_channels(self, live) -> None:
+        for t in [t for t in list(self.channels) if t in self.types and t not in live]:
+            self._unadvertise(t)
+
+    def _discover(self):
+        if self._stop:
+            return
+        graph = dict(self.get_topic_names_and_types())
+        live = self._live_topics(graph)
         for t, typ in live.items():
             if t not in self.channels and not t.endswith(FRAMES_SUFFIX):
                 self._advertise(t, typ)
-        for t in [t for t in list(self.channels) if t in self.types and t not in live]:
-            self._unadvertise(t)
+        self._drop_dead_channels(live)
         # plants: frames from their joint_states (the subscription only while a client watches)
         if self.cfg['frames']:
             for t, typ in graph.items():
@@ -629,9 +638,10 @@ class FoxgloveServer(Node):
         if self._stop:
             return
         # one last look at the graph: a plant that has exited loses its channels before the view
-        # stops (the periodic pass may not have come round since, on a busy machine)
+        # stops (the periodic pass may not have come round since, on a busy machine); only that:
+        # nothing new is advertised, subscribed or proxied on the way out
         try:
-            self._discover()
+            self._drop_dead_channels(self._live_topics(dict(self.get_topic_names_and_types())))
         except Exception:       # noqa: BLE001 - the graph may be going down with us
             pass
         self._diagnostics('finished', final=True)

@@ -374,7 +374,6 @@ def marker_array(specs, t_ns) -> MarkerArray:
     return out
 
 
-
 class _Cdr:
     """A little-endian XCDR1 body being written (alignment counted after the 4-byte header)."""
 

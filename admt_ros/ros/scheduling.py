@@ -23,7 +23,6 @@ import time
 #: a FIFO process using more than this share of one core over GUARD_WINDOW_S goes back to normal
 CPU_GUARD = 0.9
 GUARD_WINDOW_S = 1.0
-MAX_PRIORITY = 99
 
 
 def _threads() -> list[int]:
