@@ -19,6 +19,7 @@ from rclpy.node import Node
 from ..analysis.report import Options, build_report, to_json, to_markdown
 from ..analysis.tracking import SUPPORTED, SeriesStore
 from ..core.params import Param, validate
+from .caller_log import CallerLogging
 from .recorder import declare_params
 
 PARAMS = (
@@ -32,7 +33,7 @@ PARAMS = (
 )
 
 
-class AnalysisNode(Node):
+class AnalysisNode(CallerLogging, Node):
     def __init__(self, node_name: str = 'analysis_node', **node_kw):
         overrides = {k: node_kw.pop(k) for k in list(node_kw) if k in {p.name for p in PARAMS}}
         super().__init__(node_name, **node_kw)

@@ -28,6 +28,7 @@ from ..core.node_params import CONTROLLER_NODE_PARAMS
 from ..core.params import Param, ParameterError, validate
 from ..core.scenario import controller_model_params
 from . import msgs
+from .caller_log import CallerLogging
 from .node_util import (JitNotice, NameGuard, Throttle, close_tap, declare, emit, kind_main, params_result,
                         prewarm_plant, refuse_undeclared)
 
@@ -96,7 +97,7 @@ def help_sections(law_kind: str, plant_kind: str):
     return out
 
 
-class ControllerNode(Node):
+class ControllerNode(CallerLogging, Node):
     def __init__(self, law_kind: str, node_name: str | None = None, namespace: str | None = None, **node_kw):
         name = node_name or f'{law_kind}_controller'
         law_cls = registry.controller_class(law_kind)

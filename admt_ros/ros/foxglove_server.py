@@ -49,6 +49,7 @@ from ..core import registry
 from ..core.graph import endpoint_fqn
 from ..core.params import Param, ParameterError, validate
 from . import msgs
+from .caller_log import CallerLogging
 from .recorder import declare_params, graph_topics
 
 PARAMS = (
@@ -161,7 +162,7 @@ def native_to_ros(value, hint=None):
     raise ValueError(f'unsupported parameter value {value!r}')
 
 
-class FoxgloveServer(Node):
+class FoxgloveServer(CallerLogging, Node):
     def __init__(self, node_name: str = 'foxglove_server', **overrides_kw):
         cfg_over = overrides_kw.pop('config', None) or {}
         super().__init__(node_name, **overrides_kw)

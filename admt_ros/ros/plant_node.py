@@ -50,6 +50,7 @@ from ..core.params import ParameterError, coerce, validate
 from ..core.sim import dt_to_ns
 from ..core.timeline import mark
 from . import msgs
+from .caller_log import CallerLogging
 from .node_util import (JitNotice, NameGuard, Throttle, close_tap, declare, emit, kind_main, params_result,
                         prewarm_plant, refuse_undeclared)
 from .stepping import (COUNTS, IMPERSONATED_EXIT, REALTIME_GRACE_S, AnswerWatch, Stepper,  # noqa: F401
@@ -66,7 +67,7 @@ SIM_TIME_REFUSAL = ('a plant is the clock: it publishes /clock from its own simu
                     'one; leave use_sim_time false on plants (set it on the nodes that follow the plant)')
 
 
-class PlantNode(Node):
+class PlantNode(CallerLogging, Node):
     def __init__(self, kind: str, node_name: str | None = None, namespace: str | None = None, **node_kw):
         name = node_name or f'{kind}_plant'
         super().__init__(name, namespace=namespace if namespace is not None else f'/{kind}', **node_kw)

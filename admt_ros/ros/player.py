@@ -24,6 +24,7 @@ from rclpy.node import Node
 from ..bag.reader import BagReader
 from ..bag.writer import BagError
 from ..core.params import Param, ParameterError, validate
+from .caller_log import CallerLogging
 from .recorder import declare_params
 
 PARAMS = (
@@ -50,7 +51,7 @@ def _stamp_of(data: bytes) -> int:
     return sec * 1_000_000_000 + int.from_bytes(data[8:12], 'little')
 
 
-class BagPlayer(Node):
+class BagPlayer(CallerLogging, Node):
     def __init__(self, bag=None, node_name: str = 'bag_player', **overrides):
         node_kw = {k: overrides.pop(k) for k in list(overrides) if k in
                    ('context', 'namespace', 'parameter_overrides', 'cli_args')}

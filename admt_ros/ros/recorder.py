@@ -38,6 +38,7 @@ from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
 from ..bag import msgdefs
 from ..bag.writer import BagError, BagWriteError, BagWriter, default_qos, qos_profiles  # noqa: F401
 from ..core.params import Param, validate
+from .caller_log import CallerLogging
 from .node_util import declare
 
 #: the callbacks wake the writer thread only once this many messages wait; else it drains the
@@ -128,7 +129,7 @@ def graph_topics(node, graph: dict, exclude=None) -> list:
 _qos_dicts = qos_profiles      # the publishers' offered QoS, as rosbag2 stores it (bag/writer.py)
 
 
-class BagRecorder(Node):
+class BagRecorder(CallerLogging, Node):
     def __init__(self, output=None, topics=None, node_name: str = 'bag_recorder', **node_kw):
         super().__init__(node_name, **node_kw)
         cfg = validate(PARAMS, declare_params(self, PARAMS), where=node_name)
