@@ -16,9 +16,9 @@ import hashlib
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
 from ..control.law_kernels import fl_law, smbsc_law
+from ..core.jit import njit
 from ..core.sim import SimResult, t_of
 from .continuum_kernels import (ROS34PW2_T, RK4_SAFETY, _mass_bias_core, _rk4_bounded_advance_wk, _rk4_work, _ros_work,
                                 _rosenbrock_advance_wk, circle_sample, energy, tip)

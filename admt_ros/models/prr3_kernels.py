@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 try:  # pragma: no cover - numba is a pinned dependency; fall back only for debugging
-    from numba import njit
+    from ..core.jit import njit
 except ImportError:  # pragma: no cover
     def njit(*a, **k):
         if a and callable(a[0]):

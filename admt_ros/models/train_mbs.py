@@ -64,10 +64,10 @@ import sys
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 from scipy.linalg import expm
 
 from ..core.interfaces import ModelError
+from ..core.jit import njit
 from ..core.memo import LRU, array_key
 from .wheelrail import contact_forces
 

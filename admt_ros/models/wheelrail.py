@@ -25,7 +25,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from ..core.jit import njit
 
 #: Kalker's Table E.3 (1990): rows g = 0.1 ... 1.0; per row (C11, C22, C23) for
 #: nu = 0, 0.25, 0.5. Case a < b (g = a/b) and case a > b (g = b/a).

@@ -1,0 +1,50 @@
+"""core/jit.py: our kernels load numba without the scipy.linalg import of numba's BLAS probe,
+and numba's linear algebra still works (its LAPACK comes from scipy on the first call)."""
+import subprocess
+import sys
+
+import numpy as np
+
+
+def _run(code):
+    p = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return p.stdout.strip().splitlines()
+
+
+def test_a_continuum_kernel_call_imports_no_scipy_linalg():
+    out = _run('import sys, numpy as np\n'
+               'from admt_ros.core import registry\n'
+               'm = registry.plant_class("continuum")()\n'
+               'x = np.array(m.initial_state(), float)\n'
+               'y = m.step(0.0, x.copy(), np.zeros(len(m.input_names)), m.default_dt)\n'
+               'from numba.np import arraymath\n'
+               'print(bool(np.all(np.isfinite(y))), arraymath._HAVE_BLAS, "scipy.linalg" in sys.modules)')
+    assert out[-1] == 'True True False'
+
+
+def test_numba_linear_algebra_works_after_the_light_probe():
+    """A function compiled after the light start (np.linalg.solve and np.dot: LAPACK and BLAS
+    through scipy's cython modules) gives numpy's answer; scipy.linalg is loaded by then."""
+    out = _run('import sys, numpy as np\n'
+               'import admt_ros.core.jit\n'
+               'from numba import njit\n'
+               'f = njit(lambda A, b: np.linalg.solve(A, b) + np.dot(A, b))\n'
+               'A = np.array([[4.0, 1.0], [2.0, 3.0]]); b = np.array([1.0, 2.0])\n'
+               'print(repr(f(A, b).tolist()), "scipy.linalg" in sys.modules)')
+    got, linalg = out[-1].rsplit(' ', 1)
+    A = np.array([[4.0, 1.0], [2.0, 3.0]])
+    b = np.array([1.0, 2.0])
+    assert np.allclose(eval(got), np.linalg.solve(A, b) + A @ b, rtol=0, atol=1e-12)
+    assert linalg == 'True'
+
+
+def test_the_prr3_model_steps_with_its_lapack_calls():
+    """The 3PRR's cached kernels call np.linalg.solve: their first call loads LAPACK."""
+    out = _run('import sys, numpy as np\n'
+               'from admt_ros.core import registry\n'
+               'm = registry.plant_class("prr3")()\n'
+               'x = np.array(m.initial_state(), float)\n'
+               'y = m.step(0.0, x.copy(), np.zeros(len(m.input_names)), m.default_dt)\n'
+               'print(bool(np.all(np.isfinite(y))), "scipy.linalg" in sys.modules)')
+    assert out[-1] == 'True True'
