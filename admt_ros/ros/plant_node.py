@@ -284,7 +284,10 @@ class PlantNode(CallerLogging, Node):
                     if res is not None and res.success and res.message == fqn:
                         return self._bind(fqn, 'handshake', infos)
                     c['why'] = res.message if res is not None else 'no answer'
-                if c['future'] is None and c['client'].service_is_ready():
+                    # asked again at the next start-up tick, not from this answer's callback (that
+                    # was a call-and-answer loop with the controller, ~2000 a second, while it waited)
+                    c['again'] = now + START_POLL_S[0]
+                if c['future'] is None and now >= c.get('again', 0.0) and c['client'].service_is_ready():
                     c['future'] = c['client'].call_async(Trigger.Request())
                     c['future'].add_done_callback(lambda _f: self._try_start())     # the answer: look at once
             elif now - c['seen'] >= settle:
