@@ -1,7 +1,7 @@
 """The start gate (ros/node_util.start_gate, issue 23 item 4): a node the harness spawns imports
 its modules and loads its compiled kernels, then joins the graph only once the harness writes
 ``go`` on its stdin (after the check for a foreign graph); a node never released exits 0
-without joining. Events only: no timing is asserted."""
+without joining (it is on DDS only as a hidden node). Events only: no timing is asserted."""
 import os
 import signal
 import subprocess
@@ -15,10 +15,13 @@ from admt_ros.core.graph import START_GATE_ENV  # noqa: E402
 from admt_ros.harness import node_command, ros_domain  # noqa: E402
 
 FQN = '/continuum/continuum_plant'
+GATE_NODE = '/_admt_ros_gate_'      # node_util._join_dds_early: the participant, before the prewarm
 
 
-def _watch(domain, proc, until_seen: bool, bound=120.0):
-    """Poll the graph of ``domain`` while ``proc`` lives: True once FQN is seen."""
+def _watch(domain, proc, until_seen: bool, bound=120.0, names=None):
+    """Poll the graph of ``domain`` while ``proc`` lives: True once FQN is seen (with
+    ``until_seen``: and the hidden start-up node gone). ``names``: a set to collect every node
+    name seen into."""
     from rclpy.context import Context
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
@@ -27,9 +30,12 @@ def _watch(domain, proc, until_seen: bool, bound=120.0):
     try:
         end = time.monotonic() + bound
         while time.monotonic() < end and proc.poll() is None:
-            if FQN in node.get_fully_qualified_node_names():
+            now = set(node.get_fully_qualified_node_names())
+            if names is not None:
+                names |= now
+            if FQN in now:
                 seen = True
-                if until_seen:
+                if until_seen and not any(n.startswith(GATE_NODE) for n in now):
                     break
             time.sleep(0.02)
     finally:
@@ -64,12 +70,20 @@ def test_a_node_never_released_exits_0_without_joining_the_graph():
 
 
 def test_a_released_node_joins_the_graph_and_runs():
+    """Held at the gate, the process is on DDS only as a hidden node (its participant discovers
+    the others while the kernels load); released, the node replaces it."""
+    names = set()
     with ros_domain() as d:
         p = _spawn(d)
         try:
+            gate = f'{GATE_NODE}{p.pid}'
+            end = time.monotonic() + 120
+            while gate not in names and time.monotonic() < end and p.poll() is None:
+                _watch(d, p, until_seen=False, bound=0.5, names=names)
+            assert FQN not in names
             p.stdin.write(b'go\n')
             p.stdin.close()
-            seen = _watch(d, p, until_seen=True)
+            seen = _watch(d, p, until_seen=True, names=names)
             p.send_signal(signal.SIGINT)
             p.wait(timeout=120)
             out = p.stdout.read()
@@ -78,6 +92,7 @@ def test_a_released_node_joins_the_graph_and_runs():
                 p.kill()
                 p.wait()
     text = out.decode(errors='replace')
+    assert gate in names, (sorted(names), text[-800:])
     assert seen, text[-800:]
     assert p.returncode == 0, text[-800:]
     assert 'stopped (waiting, by SIGINT' in text, text[-800:]

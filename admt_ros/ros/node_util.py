@@ -421,20 +421,23 @@ def help_text(name: str, sections=()) -> str:
     return '\n'.join(lines)
 
 
-def start_gate(prewarm=None) -> bool:
+def start_gate(prewarm=None, on_open=None) -> bool:
     """With ``$ADMT_ROS_START_GATE`` set (the harness spawning this node): run ``prewarm``
     (imports and kernel loads: the CPU-bound part of a start), then block until the harness
     writes ``go`` on stdin. The harness spawns its nodes first and checks the domain for a
     foreign graph meanwhile (``harness.PRECHECK_S`` of discovery), so that check no longer
     delays the start by its length; a node that is never released (the domain was busy, the
-    harness died: stdin closes) has not touched the graph and exits 0 without a word. With
+    harness died: stdin closes) has not joined the graph and exits 0 without a word. With
     kernels not compiled yet there is no prewarm: the node's warm-up compiles and says so.
+    ``on_open()`` runs first (run_node: the process joins DDS, see :func:`_join_dds_early`).
     Returns False when the node must not start. Without the variable: True at once."""
     if not os.environ.get(START_GATE_ENV):
         return True
     os.environ.pop(START_GATE_ENV)      # not for this node's own children
-    mark('node: prewarm')
     try:
+        if on_open is not None:
+            on_open()
+        mark('node: prewarm')
         if prewarm is not None:
             try:
                 prewarm()
@@ -446,6 +449,20 @@ def start_gate(prewarm=None) -> bool:
     except KeyboardInterrupt:
         return False
     return line.strip() == b'go'
+
+
+def _join_dds_early():
+    """A gated node's DDS participant, made before its prewarm by a hidden node (no topics, no
+    services, no /rosout; rmw_fastrtps makes a context's participant with its first node).
+    Discovery between two new participants on this VM takes 5-15 ms two times in three and
+    0.25-0.6 s otherwise; between known participants a new endpoint matches in 5-6 ms (14 of 14;
+    docs/graph.md "Start-up"). Made now, the participants discover each other (and the harness)
+    while the kernels load, and the node made at the release only announces its endpoints.
+    The hidden node is no admt_ros node to the harness's domain check (it looks for our node
+    names) and is destroyed once the node is made. Returns it."""
+    from rclpy.parameter import Parameter as _P
+    return rclpy.create_node(f'_admt_ros_gate_{os.getpid()}', enable_rosout=False, start_parameter_services=False,
+                             parameter_overrides=[_P('start_type_description_service', value=False)])
 
 
 def run_node(make_node, name: str, argv=None, after=None, help_sections=None, prewarm=None) -> int:
@@ -473,18 +490,31 @@ def run_node(make_node, name: str, argv=None, after=None, help_sections=None, pr
         check_params_files(args)
     except ParameterError as exc:
         return fail(name, exc)
-    if not start_gate(prewarm):
-        return 0
     # a thread of ours that holds the GIL (the bag tap encoding a MarkerArray, the recorder's
     # writer) keeps the executor's thread waiting up to the switch interval: 5 ms by default,
     # five periods of a 1 kHz plant
     sys.setswitchinterval(SWITCH_INTERVAL_S)
     os.environ.update(scn.dds_profile_env())      # our Fast DDS profile unless the user chose one
-    # our own SIGINT/SIGTERM handling: finish the loop, close the node, exit 0 (no traceback)
+    lobby = {}
+
+    def init(early: bool):
+        # our own SIGINT/SIGTERM handling: finish the loop, close the node, exit 0 (no traceback)
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except Exception as exc:   # noqa: BLE001 - rcl's RCLError (bad --ros-args): one line, exit 2
+            raise ParameterError('ros-args', _rcl_reason(exc)) from None
+        if early:
+            lobby['node'] = _join_dds_early()
     try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:   # noqa: BLE001 - rcl's RCLError (bad --ros-args): one line, exit 2
-        return fail(name, ParameterError('ros-args', _rcl_reason(exc)))
+        released = start_gate(prewarm, on_open=lambda: init(True))
+        if released and not rclpy.ok():
+            init(False)
+    except ParameterError as exc:
+        return fail(name, exc)
+    if not released:
+        if rclpy.ok():
+            rclpy.shutdown()
+        return 0
     stop = {'flag': False}
 
     def _term(signum, frame):
@@ -497,6 +527,9 @@ def run_node(make_node, name: str, argv=None, after=None, help_sections=None, pr
             node = make_node()
         except ParameterError as exc:
             return fail(name, exc)
+        finally:
+            if lobby:
+                lobby.pop('node').destroy_node()
         mark('node: made')
         sched = start_scheduling(node)
         ex = EventsExecutor()
