@@ -36,7 +36,8 @@ def add_arguments(p):
                         'parts are merged into DIR at the end, the recorder takes /diagnostics only; recorder: '
                         'the bag_recorder process subscribes every topic (the way before issue 23)')
     p.add_argument('--compare-batch', action='store_true', help='also run the batch path and report the largest difference')
-    p.add_argument('--json', metavar='PATH', help='write a summary as JSON')
+    p.add_argument('--json', metavar='PATH', help="write a summary as JSON ('-': to standard output, and the "
+                                                  'human summary to standard error)')
     p.add_argument('--domain-id', type=int_range(0, 232, 'a ROS domain id'), default=None,
                    help='ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID if set, else a free one); '
                         'discovery stays on localhost; a domain with admt_ros nodes already running is refused')
@@ -183,7 +184,7 @@ def run(args) -> int:
         if rec.is_dir() and any(rec.iterdir()):
             from .core.params import ParameterError
             raise ParameterError('--record', f'bag directory {rec} exists and is not empty (choose a new one)')
-    if args.json:
+    if args.json and args.json != '-':
         check_output('--json', args.json, 'file')
     dom = args.domain_id if args.domain_id is not None else (
         int(os.environ['ROS_DOMAIN_ID']) if os.environ.get('ROS_DOMAIN_ID', '').isdigit() else None)
@@ -210,13 +211,14 @@ def run(args) -> int:
         m = min(len(b), n)
         summary['max_abs_diff_vs_batch'] = {'q': float(np.max(np.abs(sig.q[:m] - b.q[:m]))),
                                             'u': float(np.nanmax(np.abs(sig.u[:m] - b.u[:m]))) if sig.u.size else 0.0}
+    out = sys.stderr if args.json == '-' else sys.stdout        # standard output is the JSON's
     for line in human_summary(s, summary, sig):
-        print(line)
+        print(line, file=out)
     src = f'read from the bag {args.record}' if args.record else 'collected'
-    print(f'messages per topic ({src}):')
+    print(f'messages per topic ({src}):', file=out)
     for t, c in sorted(res.received.items()):
         rep = res.expected.get(t)
-        print(f'  {t}: {c}' + (f' (reported published: {rep})' if rep is not None and rep != c else ''))
+        print(f'  {t}: {c}' + (f' (reported published: {rep})' if rep is not None and rep != c else ''), file=out)
     strays = getattr(res, 'stray_publishers', []) or []
     if strays:
         print(f'admt-ros run: warning: {", ".join(strays)} also published on {res.spec.ns}/effort_command '
@@ -242,7 +244,9 @@ def run(args) -> int:
     if fox is not None and not res.viewer_stats:
         print('admt-ros run: warning: no final status came from the foxglove_server (its counts are unknown)',
               file=sys.stderr)
-    if args.json:
+    if args.json == '-':
+        print(json.dumps(summary, indent=2, default=str), flush=True)
+    elif args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(summary, indent=2, default=str))
     if res.plant_error is not None:

@@ -53,3 +53,15 @@ def test_train_tables_say_paper_in_brackets_only_where_there_are_brackets():
     assert len(blocks) == 4
     for b in blocks:
         assert ('paper in brackets' in b) == ('(' in b.split('\n', 1)[1]), b
+
+
+def test_run_json_dash_writes_the_record_to_standard_output_and_the_summary_to_standard_error(capfd, tmp_path,
+                                                                                             ros_domain, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(['run', 'continuum_circle_fl', '--duration', '0.01', '--mode', 'inprocess',
+                 '--domain-id', str(ros_domain), '--json', '-']) == 0
+    cap = capfd.readouterr()
+    rec = json.loads(cap.out)                     # standard output holds the JSON and nothing else
+    assert rec['scenario'] == 'continuum_circle_fl' and rec['samples'] == 11
+    assert any(x.startswith('ran continuum_circle_fl: ') for x in cap.err.splitlines()) and 'messages per topic' in cap.err
+    assert not (tmp_path / '-').exists()
