@@ -23,19 +23,21 @@ def test_a_continuum_kernel_call_imports_no_scipy_linalg():
     assert out[-1] == 'True True False'
 
 
-def test_numba_linear_algebra_works_after_the_light_probe():
-    """A function compiled after the light start (np.linalg.solve and np.dot: LAPACK and BLAS
-    through scipy's cython modules) gives numpy's answer; scipy.linalg is loaded by then."""
+def test_numba_blas_works_after_the_light_probe():
+    """A function compiled after the light start that calls BLAS (np.dot: numba's typing asks
+    the probe's answer, its code takes ddot from scipy's cython_blas) gives numpy's answer, and
+    scipy.linalg is loaded by then. (LAPACK through cached kernels: the 3PRR test below; a new
+    np.linalg.solve compiles for ~15 s, too long for the suite.)"""
     out = _run('import sys, numpy as np\n'
                'import admt_ros.core.jit\n'
                'from numba import njit\n'
-               'f = njit(lambda A, b: np.linalg.solve(A, b) + np.dot(A, b))\n'
+               'f = njit(lambda A, b: np.dot(A, b))\n'
                'A = np.array([[4.0, 1.0], [2.0, 3.0]]); b = np.array([1.0, 2.0])\n'
                'print(repr(f(A, b).tolist()), "scipy.linalg" in sys.modules)')
     got, linalg = out[-1].rsplit(' ', 1)
     A = np.array([[4.0, 1.0], [2.0, 3.0]])
     b = np.array([1.0, 2.0])
-    assert np.allclose(eval(got), np.linalg.solve(A, b) + A @ b, rtol=0, atol=1e-12)
+    assert np.allclose(eval(got), A @ b, rtol=0, atol=1e-12)
     assert linalg == 'True'
 
 
