@@ -4,9 +4,10 @@ The plants and laws compile their kernels on first use and cache them beside the
 (``__pycache__``, numba's ``cache=True``). A fresh install (a copying ``colcon build``, a new
 clone) has an empty cache, so the first start of each node would spend 20-60 s compiling. This
 command makes the calls a node makes at start-up (the plant's step, outputs, markers and
-diagnostics; the reference and the law) for every shipped scenario, or the ones named, and says
-what it compiled; afterwards nodes start in about a second. ``ros2 run admt_ros admt-ros warmup``
-runs it from a colcon install.
+diagnostics; the reference and the law) and five steps of its batch path (the compiled closed
+loops of ``reproduce``, ``run --compare-batch`` and the sweeps) for every shipped scenario, or
+the ones named, and says what it compiled; afterwards nodes start in about a second.
+``ros2 run admt_ros admt-ros warmup`` runs it from a colcon install.
 """
 from __future__ import annotations
 
@@ -19,7 +20,8 @@ def add_arguments(p):
 
 
 def warm_up(s) -> None:
-    """What the plant and controller nodes of scenario ``s`` call at start-up, once."""
+    """What the plant and controller nodes of scenario ``s`` call at start-up, once, and five
+    steps of its batch path."""
     import numpy as np
 
     from .core import scenario as scn
@@ -33,6 +35,7 @@ def warm_up(s) -> None:
     if ctrl is not None and ref is not None:
         r0 = ref(0.0)
         ctrl.compute(0.0, np.array(r0.q, float), np.array(r0.qd, float), r0)
+    scn.run_batch(s.with_overrides(duration=5 * dt))
 
 
 def run(args) -> int:
