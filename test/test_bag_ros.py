@@ -475,7 +475,11 @@ def test_player_clock_offset_loop(recorded, ros_domain):
     d, res = recorded
     r = BagReader(d)
     lo, hi = r.time_range()
-    offset = 0.5 * (hi - lo) * 1e-9
+    # start at the middle state's log time, not the middle of the bag: the bag's range ends with
+    # the final /diagnostics statuses, whose lag after the last state is wall time (once, in a
+    # loaded run, more than the states' whole span: an offset of half the range skipped them all)
+    log_times = [m.log_time for m in r.messages(topics=['/continuum/joint_states'])]
+    offset = (log_times[len(log_times) // 2] - lo) * 1e-9
     expect = [m.publish_time for m in r.messages(topics=['/continuum/joint_states'],
                                                  start_ns=lo + int(offset * 1e9))]
     ctx = Context()
