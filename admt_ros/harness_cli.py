@@ -244,11 +244,13 @@ def run(args) -> int:
     if fox is not None and not res.viewer_stats:
         print('admt-ros run: warning: no final status came from the foxglove_server (its counts are unknown)',
               file=sys.stderr)
-    if args.json == '-':
-        print(json.dumps(summary, indent=2, default=str), flush=True)
-    elif args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(summary, indent=2, default=str))
+    if args.json:
+        text = json.dumps(summary, indent=2, default=str)
+        if args.json == '-':
+            print(text, flush=True)
+        else:
+            Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.json).write_text(text)
     if res.plant_error is not None:
         if res.plant_exit == IMPERSONATED_EXIT:       # the plant refused commands it cannot attribute
             print(f'admt-ros run: error: {res.plant_error}', file=sys.stderr)

@@ -18,25 +18,21 @@ FQN = '/continuum/continuum_plant'
 GATE_NODE = '/_admt_ros_gate_'      # node_util._join_dds_early: the participant, before the prewarm
 
 
-def _watch(domain, proc, until_seen: bool, bound=120.0, names=None):
-    """Poll the graph of ``domain`` while ``proc`` lives: True once FQN is seen (with
-    ``until_seen``: and the hidden start-up node gone). ``names``: a set to collect every node
-    name seen into."""
+def _watch(domain, proc, until, bound=120.0) -> set:
+    """Poll the graph of ``domain`` while ``proc`` lives, until ``until(the node names now)``
+    holds or ``bound`` s have passed; returns every node name seen."""
     from rclpy.context import Context
     ctx = Context()
     rclpy.init(context=ctx, domain_id=domain)
     node = rclpy.create_node('gate_watch', context=ctx)
-    seen = False
+    seen = set()
     try:
         end = time.monotonic() + bound
         while time.monotonic() < end and proc.poll() is None:
             now = set(node.get_fully_qualified_node_names())
-            if names is not None:
-                names |= now
-            if FQN in now:
-                seen = True
-                if until_seen and not any(n.startswith(GATE_NODE) for n in now):
-                    break
+            seen |= now
+            if until(now):
+                break
             time.sleep(0.02)
     finally:
         node.destroy_node()
@@ -57,14 +53,14 @@ def test_a_node_never_released_exits_0_without_joining_the_graph():
         p = _spawn(d)
         try:
             p.stdin.close()                 # the harness gave up (a busy domain) or died: EOF
-            seen = _watch(d, p, until_seen=True)
+            names = _watch(d, p, until=lambda now: FQN in now)
             p.wait(timeout=120)
             out = p.stdout.read()
         finally:
             if p.poll() is None:
                 p.kill()
                 p.wait()
-    assert not seen, 'the plant joined the graph before it was released'
+    assert FQN not in names, 'the plant joined the graph before it was released'
     assert p.returncode == 0, out.decode(errors='replace')[-800:]
     assert out.decode(errors='replace').strip() == ''
 
@@ -72,18 +68,15 @@ def test_a_node_never_released_exits_0_without_joining_the_graph():
 def test_a_released_node_joins_the_graph_and_runs():
     """Held at the gate, the process is on DDS only as a hidden node (its participant discovers
     the others while the kernels load); released, the node replaces it."""
-    names = set()
     with ros_domain() as d:
         p = _spawn(d)
         try:
             gate = f'{GATE_NODE}{p.pid}'
-            end = time.monotonic() + 120
-            while gate not in names and time.monotonic() < end and p.poll() is None:
-                _watch(d, p, until_seen=False, bound=0.5, names=names)
+            names = _watch(d, p, until=lambda now: gate in now)     # held: it waits for us
             assert FQN not in names
             p.stdin.write(b'go\n')
             p.stdin.close()
-            seen = _watch(d, p, until_seen=True, names=names)
+            names |= _watch(d, p, until=lambda now: FQN in now and not any(n.startswith(GATE_NODE) for n in now))
             p.send_signal(signal.SIGINT)
             p.wait(timeout=120)
             out = p.stdout.read()
@@ -93,7 +86,7 @@ def test_a_released_node_joins_the_graph_and_runs():
                 p.wait()
     text = out.decode(errors='replace')
     assert gate in names, (sorted(names), text[-800:])
-    assert seen, text[-800:]
+    assert FQN in names, text[-800:]
     assert p.returncode == 0, text[-800:]
     assert 'stopped (waiting, by SIGINT' in text, text[-800:]
 

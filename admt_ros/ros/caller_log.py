@@ -60,8 +60,7 @@ class CallerLogger:
     def warning(self, message, **kwargs) -> bool:
         return self._emit(LoggingSeverity.WARN, message, kwargs)
 
-    def warn(self, message, **kwargs) -> bool:
-        return self._emit(LoggingSeverity.WARN, message, kwargs)
+    warn = warning          # rclpy's deprecated spelling; the same frame depth
 
     def error(self, message, **kwargs) -> bool:
         return self._emit(LoggingSeverity.ERROR, message, kwargs)
