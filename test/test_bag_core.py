@@ -335,3 +335,27 @@ def test_unchunked_mcap_is_read_by_scanning(tmp_path):
     assert [m.log_time for m in r.messages()] == [1, 2, 3, 4, 5] and not r.problems
     assert BagReader(f, verify=True).message_count == 5
     assert reindex(tmp_path)['repaired'] == []                   # valid as it is
+
+
+@pytest.mark.parametrize('compression', ['none', 'zstd'])
+def test_our_chunk_builder_writes_mcaps_bytes(tmp_path, monkeypatch, compression):
+    """The writer's chunk builder (one pack per message record, a flat message index: less of
+    the GIL while a node's tap thread ends a chunk) writes the bytes mcap's own builder does:
+    a bag written both ways, several chunks and two topics, byte for byte."""
+    from mcap._chunk_builder import ChunkBuilder
+
+    from admt_ros.bag import writer as wmod
+    seen = []
+    real = wmod._fast_chunks
+    monkeypatch.setattr(wmod, '_fast_chunks', lambda w: seen.append(type(real(w)._Writer__chunk_builder)) or w)
+    _write(tmp_path / 'ours' / 'bag', n=700, chunk_size=8 << 10, compression=compression)
+    assert seen and all(t is wmod._ChunkBuilder for t in seen)
+    monkeypatch.setattr(wmod, '_fast_chunks', lambda w: seen.append(type(w._Writer__chunk_builder)) or w)
+    _write(tmp_path / 'mcaps' / 'bag', n=700, chunk_size=8 << 10, compression=compression)
+    assert seen[-1] is ChunkBuilder
+    ours = sorted((tmp_path / 'ours' / 'bag').glob('*.mcap'))
+    mcaps = sorted((tmp_path / 'mcaps' / 'bag').glob('*.mcap'))
+    assert [p.name for p in ours] == [p.name for p in mcaps] and ours
+    for a, b in zip(ours, mcaps):
+        assert a.read_bytes() == b.read_bytes()
+    assert len(list(BagReader(tmp_path / 'ours' / 'bag').messages())) == 1400

@@ -27,12 +27,17 @@ from __future__ import annotations
 import errno
 import os
 import struct
+import sys
 import time
 import zlib
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
+from mcap._chunk_builder import ChunkBuilder
+from mcap.opcode import Opcode
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from . import msgdefs
@@ -45,6 +50,57 @@ ROS_DISTRO = 'jazzy'
 
 RESERVE_NAME = '.admt_reserve'
 RESERVE_BYTES = 256 << 10
+
+
+_MESSAGE_HEAD = struct.Struct('<BQHIQQ')     # opcode, record length, channel, sequence, log, publish time
+
+
+class _FlatIndex(MessageIndex):
+    """A chunk's message index for one channel, its (log time, offset) pairs kept flat in an
+    ``array('Q')``: written in one call instead of two ``struct.pack`` per message."""
+
+    def write(self, stream):
+        stream.start_record(Opcode.MESSAGE_INDEX)
+        stream.write2(self.channel_id)
+        stream.write4(len(self.records) * 8)
+        stream.write(self.records.tobytes())
+        stream.finish_record()
+
+
+class _ChunkBuilder(ChunkBuilder):
+    """mcap's chunk builder with each message record packed in one call and the message index
+    kept flat. The same bytes (test_bag_core checks them against mcap's own builder); what it
+    changes is how long the writer holds the GIL: a node that records its own topics writes
+    from a thread beside its step loop, and mcap's builder spent 2.9-4.7 ms of Python on
+    ending a chunk of 3000 messages (1.2-1.9 ms now) and 4.5-5.7 µs per message (2.8-3.3 µs).
+    docs/graph.md, "The bag tap's chunk ends"."""
+
+    def add_message(self, message):
+        t = message.log_time
+        if self.num_messages == 0 or t < self.message_start_time:
+            self.message_start_time = t
+        if t > self.message_end_time:
+            self.message_end_time = t
+        rw = self.record_writer
+        idx = self.message_indices.get(message.channel_id)
+        if idx is None:
+            idx = self.message_indices[message.channel_id] = _FlatIndex(channel_id=message.channel_id,
+                                                                        records=array('Q'))
+        idx.records.append(t)
+        idx.records.append(rw.count)
+        self.num_messages += 1
+        data = message.data
+        rw.write(_MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), message.channel_id, message.sequence, t,
+                                    message.publish_time))
+        rw.write(data)
+
+
+def _fast_chunks(w: Writer) -> Writer:
+    """Give a new mcap Writer our chunk builder (mcap 1.6's private attribute; left alone where
+    it is not there, or on a big-endian machine, where ``array('Q')`` would not be little endian)."""
+    if sys.byteorder == 'little' and type(getattr(w, '_Writer__chunk_builder', None)) is ChunkBuilder:
+        w._Writer__chunk_builder = _ChunkBuilder()
+    return w
 
 
 class BagError(RuntimeError):
@@ -315,7 +371,7 @@ class BagWriter:
         self.files.append(FileInfo(rel))
         self._fh = _File(self.dir / rel)
         # chunk_size of the mcap Writer is set huge: this class decides when chunks end.
-        self._w = Writer(self._fh, chunk_size=1 << 62, compression=COMPRESSION[self.compression])
+        self._w = _fast_chunks(Writer(self._fh, chunk_size=1 << 62, compression=COMPRESSION[self.compression]))
         self._w.start(profile='ros2', library='admt_ros')
         self._schema_ids = {}
         self._channel_ids = {}
