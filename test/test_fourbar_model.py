@@ -255,3 +255,22 @@ def test_crank_moment_small_clearance_limit(cfg, cfg_ideal):
     scale = np.sqrt(np.mean(b['moment'] ** 2))
     assert np.sqrt(np.mean(d ** 2)) < 0.03 * scale + 0.02
     assert np.median(np.abs(d)) < 0.005
+
+
+@pytest.mark.parametrize('cfg', ['ideal', 'clearance'])
+def test_evaluate_keeps_the_last_sample_only(cfg):
+    """evaluate() answers a repeated (t, x) from its last result (the node asks twice a step)
+    and anything else afresh: a changed state, in place or not, or another time."""
+    m, fresh = FourBarPlant(configuration=cfg), FourBarPlant(configuration=cfg)
+    x = m.initial_state()
+    x1 = m.step(0.0, x, np.zeros(1), 1e-3)
+    e0 = m.evaluate(0.0, x)
+    assert m.evaluate(0.0, x) is e0 and not e0.flags.writeable
+    e1 = m.evaluate(1e-3, x1)
+    assert not np.array_equal(e1, e0)
+    np.testing.assert_array_equal(e1, fresh.evaluate(1e-3, x1))
+    y = x1.copy()
+    y[:2] += 0.01                             # the same array changed in place (crank / coupler angle)
+    np.testing.assert_array_equal(m.evaluate(1e-3, y), fresh.evaluate(1e-3, y))
+    assert not np.array_equal(m.evaluate(1e-3, y), e1)
+    np.testing.assert_array_equal(m.evaluate(2e-3, x1), fresh.evaluate(2e-3, x1))

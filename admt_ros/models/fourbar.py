@@ -149,6 +149,7 @@ class FourBarPlant(PlantModel):
     def __init__(self, **params):
         super().__init__(**params)
         P = self.params
+        self._last_eval = None          # evaluate's last (t, x) and result
         self.configuration = P['configuration']
         self.has_clearance = self.configuration in ('clearance', 'clearance_compliant')
         self.command_mode = P['drive'] == 'command'
@@ -242,13 +243,19 @@ class FourBarPlant(PlantModel):
         det = l3 * l4 * math.sin(th3 - th4)
         if abs(det) < 1e-12 * l3 * l4:
             raise ModelError(f'singular (toggle) configuration at theta2 = {math.degrees(th2):.4f} deg')
-        A = np.array([[-l3 * s3, l4 * s4], [l3 * c3, -l4 * c4]])
-        vb = np.array([-l2 * w2 * s2, l2 * w2 * c2])
-        w3, w4 = np.linalg.solve(A, -vb)
-        ab = np.array([-l2 * a2 * s2 - l2 * w2 * w2 * c2, l2 * a2 * c2 - l2 * w2 * w2 * s2])
-        rhs = -ab + l3 * w3 * w3 * np.array([c3, s3]) - l4 * w4 * w4 * np.array([c4, s4])
-        a3, a4 = np.linalg.solve(A, rhs)
-        h3, h4 = np.linalg.solve(A, -np.array([-l2 * s2, l2 * c2]))
+        # A [x, y] = r with A = [[-l3 s3, l4 s4], [l3 c3, -l4 c4]] (the velocity loop's Jacobian),
+        # by Cramer's rule in floats: three 2x2 solves per call, on every step of the ideal and
+        # compliant linkages (numpy's solve and small arrays cost ten times as much)
+        a11, a12, a21, a22 = -l3 * s3, l4 * s4, l3 * c3, -l4 * c4
+        D = a11 * a22 - a12 * a21
+
+        def solve(r0, r1):
+            return (a22 * r0 - a12 * r1) / D, (a11 * r1 - a21 * r0) / D
+        w3, w4 = solve(l2 * w2 * s2, -l2 * w2 * c2)
+        ab0 = -l2 * a2 * s2 - l2 * w2 * w2 * c2
+        ab1 = l2 * a2 * c2 - l2 * w2 * w2 * s2
+        a3, a4 = solve(-ab0 + l3 * w3 * w3 * c3 - l4 * w4 * w4 * c4, -ab1 + l3 * w3 * w3 * s3 - l4 * w4 * w4 * s4)
+        h3, h4 = solve(l2 * s2, -l2 * c2)
         return th3, th4, w3, w4, a3, a4, h3, h4
 
     def crank_moment_ideal(self, th2, w2, a2):
@@ -259,22 +266,21 @@ class FourBarPlant(PlantModel):
         I2, I3, I4 = self.inertias
         g = self.params['gravity']
         th3, th4, w3, w4, al3, al4, h3, h4 = self.kinematics(th2, w2, a2)
-
-        def u(th):
-            return np.array([-math.sin(th), math.cos(th)])
-
-        def r(th):
-            return np.array([math.cos(th), math.sin(th)])
-        aB = l2 * a2 * u(th2) - l2 * w2 * w2 * r(th2)
-        aG2 = ar2 * l2 * a2 * u(th2) - ar2 * l2 * w2 * w2 * r(th2)
-        aG3 = aB + ar3 * l3 * al3 * u(th3) - ar3 * l3 * w3 * w3 * r(th3)
-        aG4 = ar4 * l4 * al4 * u(th4) - ar4 * l4 * w4 * w4 * r(th4)
-        gy = np.array([0.0, g])
-        J2 = ar2 * l2 * u(th2)
-        J3 = l2 * u(th2) + ar3 * l3 * h3 * u(th3)
-        J4 = ar4 * l4 * h4 * u(th4)
-        M = (m2 * (aG2 + gy) @ J2 + I2 * a2 + m3 * (aG3 + gy) @ J3 + I3 * al3 * h3
-             + m4 * (aG4 + gy) @ J4 + I4 * al4 * h4)
+        # in floats: u(th) = (-sin th, cos th), r(th) = (cos th, sin th); G_i the centres of mass
+        s2, c2, s3, c3, s4, c4 = math.sin(th2), math.cos(th2), math.sin(th3), math.cos(th3), math.sin(th4), math.cos(th4)
+        aBx = l2 * a2 * -s2 - l2 * w2 * w2 * c2
+        aBy = l2 * a2 * c2 - l2 * w2 * w2 * s2
+        aG2x = ar2 * l2 * a2 * -s2 - ar2 * l2 * w2 * w2 * c2
+        aG2y = ar2 * l2 * a2 * c2 - ar2 * l2 * w2 * w2 * s2
+        aG3x = aBx + ar3 * l3 * al3 * -s3 - ar3 * l3 * w3 * w3 * c3
+        aG3y = aBy + ar3 * l3 * al3 * c3 - ar3 * l3 * w3 * w3 * s3
+        aG4x = ar4 * l4 * al4 * -s4 - ar4 * l4 * w4 * w4 * c4
+        aG4y = ar4 * l4 * al4 * c4 - ar4 * l4 * w4 * w4 * s4
+        J2x, J2y = ar2 * l2 * -s2, ar2 * l2 * c2
+        J3x, J3y = l2 * -s2 + ar3 * l3 * h3 * -s3, l2 * c2 + ar3 * l3 * h3 * c3
+        J4x, J4y = ar4 * l4 * h4 * -s4, ar4 * l4 * h4 * c4
+        M = (m2 * (aG2x * J2x + (aG2y + g) * J2y) + I2 * a2 + m3 * (aG3x * J3x + (aG3y + g) * J3y) + I3 * al3 * h3
+             + m4 * (aG4x * J4x + (aG4y + g) * J4y) + I4 * al4 * h4)
         M += self.k1 * ((th3 - th2) - self.phi0) * (h3 - 1.0) + self.k2 * ((th4 - th3) - self.psi0) * (h4 - h3)
         return float(M), (th3, th4, w3, w4, al3, al4)
 
@@ -330,12 +336,24 @@ class FourBarPlant(PlantModel):
         return self.crank_motion(t)[2]
 
     def evaluate(self, t, x):
-        """[F, delta, delta_dot, alpha3, alpha4, e_x, e_y, |e|, crank moment] at a sample."""
+        """[F, delta, delta_dot, alpha3, alpha4, e_x, e_y, |e|, crank moment] at a sample
+        (read-only). The last sample's is kept: a plant node asks for the same sample twice
+        per step (the crank's effort in joint_states, then the outputs), and the clearance
+        joint's evaluation is the step's costliest call after the step itself."""
+        x = np.asarray(x, float)
+        key = (float(t), x.tobytes())
+        last = self._last_eval
+        if last is not None and last[0] == key:
+            return last[1]
         if self.has_clearance:
             d = self._d_profile if not self.command_mode else np.array([1.0, 0, 0, 0, x[0], x[3], t])
-            return core.evaluate(float(t), np.asarray(x, float), self.p, d)
-        M, (th3, th4, w3, w4, al3, al4) = self.crank_moment_ideal(x[0], x[3], self._crank_acc(t, x))
-        return np.array([0.0, -self.params['clearance'], 0.0, al3, al4, 0.0, 0.0, 0.0, M])
+            ev = core.evaluate(float(t), x, self.p, d)
+        else:
+            M, (th3, th4, w3, w4, al3, al4) = self.crank_moment_ideal(x[0], x[3], self._crank_acc(t, x))
+            ev = np.array([0.0, -self.params['clearance'], 0.0, al3, al4, 0.0, 0.0, 0.0, M])
+        ev.flags.writeable = False
+        self._last_eval = (key, ev)
+        return ev
 
     def mode(self, t, x) -> int:
         if x[7] < 0.5:
