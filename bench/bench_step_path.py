@@ -21,7 +21,15 @@ nodes) is the most a lockstep step could reach of the bare rate were the nodes' 
 around the kernels free; 0.8 allows 0.25 T beyond the bare work. The wrappers cost about
 1 µs each (``paired_ratio_instrumented`` is below ``bench_graph.py``'s lockstep ratio).
 
+``--time-mode realtime`` runs ``--seconds`` of simulated time in real time with ``--record``
+(FIFO, the default scheduling) and reports, for every tick of the plant's loop that stepped
+late, what the plant's Python was doing while the loop was away: a wrapped call (the
+callbacks, a marker drawing, a bag chunk's flush) or a garbage collection of 0.3 ms or more
+overlapping the absence, or nothing of ours (another thread holding the GIL, another
+process, the VM).
+
     .venv/bin/python bench/bench_step_path.py [--scenario NAME] [--seconds 2] [--reps 3]
+                                              [--time-mode lockstep|realtime]
 """
 from __future__ import annotations
 
@@ -47,6 +55,8 @@ _out = os.environ.get('ADMT_STEP_PATH_OUT')
 _who = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ''
 if _out and ('plant' in _who or 'controller' in _who):
     _acc = {}
+    _long = []          # (name, start, duration) [ns, perf_counter = CLOCK_MONOTONIC] of calls over 0.3 ms
+    _late = []          # realtime: (tick start, previous tick end, late steps in the tick, worst lateness [s])
 
     def _wrap(cls, name, key=None):
         f = cls.__dict__.get(name)
@@ -60,8 +70,17 @@ if _out and ('plant' in _who or 'controller' in _who):
             try:
                 return f(*a, **k)
             finally:
-                d.append(time.perf_counter_ns() - t)
+                dt = time.perf_counter_ns() - t
+                d.append(dt)
+                if dt > 300_000 and len(_long) < 100_000:
+                    _long.append((key, t, dt))
         setattr(cls, name, w)
+
+    def _gc(phase, info, _t=[0]):
+        if phase == 'start':
+            _t[0] = time.perf_counter_ns()
+        elif len(_long) < 100_000:
+            _long.append((f'gc (generation {info["generation"]})', _t[0], time.perf_counter_ns() - _t[0]))
 
     def _report():
         rows = {}
@@ -72,7 +91,7 @@ if _out and ('plant' in _who or 'controller' in _who):
                 rows[k] = {'calls': len(v), 'median_us': v[len(v) // 2] / 1e3, 'mean_us': sum(v) / len(v) / 1e3,
                            'p90_us': v[int(0.9 * (len(v) - 1))] / 1e3}
         with open(os.path.join(_out, f'{_who}.{os.getpid()}.json'), 'w') as fh:
-            json.dump({'process': _who, 'calls': rows}, fh)
+            json.dump({'process': _who, 'calls': rows, 'long': _long, 'late_ticks': _late}, fh)
     atexit.register(_report)
 
     import rclpy.publisher
@@ -88,6 +107,35 @@ if _out and ('plant' in _who or 'controller' in _who):
         for _n in ('_on_command', '_advance', '_publish_state', '_draw_markers'):
             _wrap(_p.PlantNode, _n)
         _wrap(_s.Stepper, 'tick')
+        _wrap(_m.OutputFiller, 'fill')
+        import admt_ros.bag.tap as _bt
+        _wrap(_bt.BagTap, 'put')
+        for _mod in ('continuum', 'fourbar', 'prr3', 'train'):
+            _mm = importlib.import_module(f'admt_ros.models.{_mod}')
+            for _o in list(vars(_mm).values()):
+                if inspect.isclass(_o) and issubclass(_o, _i.PlantModel) and _o.__module__ == _mm.__name__:
+                    for _n in ('step', 'outputs', 'joint_efforts', 'markers'):
+                        _wrap(_o, _n, f'model.{_n}')
+        if os.environ.get('ADMT_STEP_PATH_LATE'):
+            import gc
+            gc.callbacks.append(_gc)
+            for _n in ('_watch', '_periodic_diagnostics', '_guard_tick', '_srv_pause', '_srv_step', '_srv_reset'):
+                _wrap(_p.PlantNode, _n)
+            import admt_ros.bag.writer as _bw
+            _wrap(_bw.BagWriter, 'flush')
+            _tick = _s.Stepper.tick
+            _prev = [0, 0]          # the previous tick's start and end
+
+            def _late_tick(self):
+                n0 = self.counts['late_steps']
+                t = time.perf_counter_ns()
+                try:
+                    return _tick(self)
+                finally:
+                    if self.counts['late_steps'] > n0 and len(_late) < 100_000:
+                        _late.append((t, _prev[1], self.counts['late_steps'] - n0, _prev[1] - _prev[0]))
+                    _prev[0], _prev[1] = t, time.perf_counter_ns()
+            _s.Stepper.tick = _late_tick
     else:
         import admt_ros.ros.controller_node as _c
         _wrap(_c.ControllerNode, '_on_state')
@@ -96,30 +144,92 @@ if _out and ('plant' in _who or 'controller' in _who):
             for _o in vars(_mm).values():
                 if inspect.isclass(_o) and issubclass(_o, _i.ControlLaw) and 'compute' in _o.__dict__:
                     _wrap(_o, 'compute', 'law.compute')
+        for _mod in ('continuum', 'fourbar', 'prr3', 'train'):
+            _mm = importlib.import_module(f'admt_ros.models.{_mod}')
+            for _o in list(vars(_mm).values()):
+                if inspect.isclass(_o) and issubclass(_o, _i.Reference) and _o.__module__ == _mm.__name__:
+                    _wrap(_o, '__call__', 'reference')
+        _wrap(_m.OutputFiller, 'fill')
+        _wrap(_m.TrajectoryFiller, 'fill')
 '''
 
 
-def run_graph(scenario: str, seconds: float, out_dir: str, site_dir: str) -> dict:
+def run_graph(scenario: str, seconds: float, out_dir: str, site_dir: str, realtime: bool = False) -> dict:
+    """Lockstep: ~``seconds`` of wall time at ~3000 steps/s; realtime: ``seconds`` of simulated
+    time with --record (the nodes write their own topics, as ``run --record``)."""
     from admt_ros.core import scenario as scn
     from admt_ros.harness import run_scenario
     s = scn.load(scenario)
-    old = {k: os.environ.get(k) for k in ('PYTHONPATH', 'ADMT_STEP_PATH_OUT')}
+    old = {k: os.environ.get(k) for k in ('PYTHONPATH', 'ADMT_STEP_PATH_OUT', 'ADMT_STEP_PATH_LATE')}
     os.environ['PYTHONPATH'] = os.pathsep.join(filter(None, [site_dir, old['PYTHONPATH']]))
     os.environ['ADMT_STEP_PATH_OUT'] = out_dir
+    if realtime:
+        os.environ['ADMT_STEP_PATH_LATE'] = '1'
     try:
-        res = run_scenario(s, mode='subprocess', duration=seconds * 3000 * s.dt, collect='diagnostics')
+        if realtime:
+            with tempfile.TemporaryDirectory(prefix='admt_step_path_bag_') as bag:
+                res = run_scenario(s, mode='subprocess', duration=seconds, time_mode='realtime',
+                                   record_dir=str(Path(bag, 'bag')), collect='diagnostics')
+        else:
+            res = run_scenario(s, mode='subprocess', duration=seconds * 3000 * s.dt, collect='diagnostics')
     finally:
         for k, v in old.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-    procs = {}
+    procs, plant = {}, {}
     for f in Path(out_dir).glob('*.json'):
         d = json.loads(f.read_text())
-        procs['plant' if 'plant' in d['process'] else 'controller'] = d['calls']
+        side = 'plant' if 'plant' in d['process'] else 'controller'
+        procs[side] = d['calls']
+        if side == 'plant':
+            plant = d
         f.unlink()
-    return {'steps_per_s': res.plant_stats.get('steps_per_s'), 'steps': res.plant_stats.get('steps'), 'nodes': procs}
+    ps = res.plant_stats
+    out = {'steps_per_s': ps.get('steps_per_s'), 'steps': ps.get('steps'), 'nodes': procs}
+    if realtime:
+        out.update({k: ps.get(k) for k in ('real_time_factor', 'late_steps', 'late_steps_after_grace',
+                                            'held_commands', 'max_lateness_s')})
+        out['late_ticks'] = attribute(plant.get('late_ticks', []), plant.get('long', []))
+    return out
+
+
+def attribute(late, long, away_ns: int = 500_000) -> dict:
+    """Why each late tick of the plant's loop was late. The loop away for ``away_ns`` or more
+    between the previous tick's end and this one's start: the wrapped calls and garbage
+    collections of 0.3 ms or more inside that absence, or 'loop away: nothing of ours' (another
+    thread holding the GIL, another process, the VM). Otherwise the loop came back at once and
+    the steps themselves ran past their due times: 'steps longer than the period' (the previous
+    tick's own duration is in ``previous_tick_ms``)."""
+    causes, gaps, prev = {}, [], []
+    for start, prev_end, _n, prev_dur in late:
+        if not prev_end:
+            continue
+        gap = start - prev_end
+        if gap >= away_ns:
+            hit = sorted({name for name, t, d in long if t < start and t + d > prev_end})
+            key = 'loop away: ' + (' + '.join(hit) or 'nothing of ours')
+        else:
+            key = 'steps longer than the period'
+        causes[key] = causes.get(key, 0) + 1
+        gaps.append(gap / 1e6)
+        prev.append(prev_dur / 1e6)
+
+    def stat(v):
+        v = sorted(v)
+        return {'median': v[len(v) // 2], 'max': v[-1]} if v else {}
+    return {'ticks': len(late), 'late_steps': sum(n for _s, _p, n, _d in late), 'by_cause': causes,
+            'loop_absence_ms': stat(gaps), 'previous_tick_ms': stat(prev), 'long_calls': _count(long)}
+
+
+def _count(long) -> dict:
+    out = {}
+    for name, _t, d in long:
+        c = out.setdefault(name, {'calls': 0, 'max_ms': 0.0})
+        c['calls'] += 1
+        c['max_ms'] = max(c['max_ms'], d / 1e6)
+    return out
 
 
 def warm(scenario: str) -> dict:
@@ -171,12 +281,30 @@ def critical_path(nodes: dict) -> dict:
             'compiled_work_us': med(pl, 'PlantNode._advance') + med(co, 'law.compute')}
 
 
+def main_realtime(a) -> int:
+    runs = []
+    with tempfile.TemporaryDirectory(prefix='admt_step_path_') as tmp:
+        site, out = Path(tmp, 'site'), Path(tmp, 'out')
+        site.mkdir()
+        out.mkdir()
+        (site / 'sitecustomize.py').write_text(SITE % {'skip': SKIP})
+        for _ in range(a.reps):
+            runs.append(run_graph(a.scenario, a.seconds, str(out), str(site), realtime=True))
+    print(json.dumps({'benchmark': 'step_path', 'time_mode': 'realtime', 'scenario': a.scenario,
+                      'cores': os.cpu_count(), 'load_1min': os.getloadavg()[0], 'runs': runs}, indent=1))
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split('\n\n')[0])
     ap.add_argument('--scenario', default='continuum_circle_smbsc')
     ap.add_argument('--seconds', type=float, default=2.0, help='steady-state seconds per run (at ~3000 steps/s)')
     ap.add_argument('--reps', type=int, default=3)
+    ap.add_argument('--time-mode', choices=('lockstep', 'realtime'), default='lockstep',
+                    help='realtime: --seconds of simulated time with --record, and what the late ticks waited for')
     a = ap.parse_args()
+    if a.time_mode == 'realtime':
+        return main_realtime(a)
     os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     runs = []
     with tempfile.TemporaryDirectory(prefix='admt_step_path_') as tmp:
