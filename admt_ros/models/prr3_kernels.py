@@ -57,9 +57,26 @@ def _rot_factors(psi, theta, phi):
 
 
 @njit(cache=True)
+def _mm(A, B):
+    """A @ B of two 3x3 matrices in a loop: numba's @ calls BLAS, whose call and temporaries
+    cost 0.3-0.5 us each for a 3x3 product (quad_terms made twelve: 8 us of a 13 us accel)."""
+    C = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            C[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+    return C
+
+
+@njit(cache=True)
+def _mm3(A, B, C):
+    """(A @ B) @ C of three 3x3 matrices."""
+    return _mm(_mm(A, B), C)
+
+
+@njit(cache=True)
 def rotation(psi, theta, phi):
     X, X1, X2, Y, Y1, Y2, Z, Z1, Z2 = _rot_factors(psi, theta, phi)
-    return Z @ Y @ X
+    return _mm3(Z, Y, X)
 
 
 @njit(cache=True)
@@ -111,7 +128,7 @@ def platform_points(q, prm):
     """(3, 3): row i = B_i from the platform side (Eq. 6)."""
     R = rotation(q[3], q[4], q[5])
     r = _platform_points(prm[1])
-    P = R @ r
+    P = _mm(R, r)
     out = np.zeros((3, 3))
     for i in range(3):
         for k in range(3):
@@ -162,15 +179,15 @@ def _point_rows(q, prm, with_quad, qd):
     l = prm[2]
     X, X1, X2, Y, Y1, Y2, Z, Z1, Z2 = _rot_factors(q[3], q[4], q[5])
     r = _platform_points(prm[1])
-    dR = (Z @ Y @ X1, Z @ Y1 @ X, Z1 @ Y @ X)       # d/dpsi, d/dtheta, d/dphi
+    dR = (_mm3(Z, Y, X1), _mm3(Z, Y1, X), _mm3(Z1, Y, X))       # d/dpsi, d/dtheta, d/dphi
     J = np.zeros((9, 12))
     quad = np.zeros(9)
     RQr = np.zeros((3, 3))
     if with_quad:
         wp, wt, wf = qd[3], qd[4], qd[5]
-        RQ = (Z2 @ Y @ X) * wf * wf + (Z @ Y2 @ X) * wt * wt + (Z @ Y @ X2) * wp * wp \
-            + 2.0 * ((Z1 @ Y1 @ X) * wf * wt + (Z1 @ Y @ X1) * wf * wp + (Z @ Y1 @ X1) * wt * wp)
-        RQr = RQ @ r
+        RQ = _mm3(Z2, Y, X) * wf * wf + _mm3(Z, Y2, X) * wt * wt + _mm3(Z, Y, X2) * wp * wp \
+            + 2.0 * (_mm3(Z1, Y1, X) * wf * wt + _mm3(Z1, Y, X1) * wf * wp + _mm3(Z, Y1, X1) * wt * wp)
+        RQr = _mm(RQ, r)
     for i in range(3):
         for k in range(3):
             row = 3 * i + k
@@ -325,9 +342,9 @@ def quad_terms(q, qd, prm):
     X, X1, X2, Y, Y1, Y2, Z, Z1, Z2 = _rot_factors(q[3], q[4], q[5])
     r = _platform_points(b)
     wp, wt, wf = qd[3], qd[4], qd[5]
-    RQ = (Z2 @ Y @ X) * (wf * wf) + (Z @ Y2 @ X) * (wt * wt) + (Z @ Y @ X2) * (wp * wp) \
-        + 2.0 * ((Z1 @ Y1 @ X) * (wf * wt) + (Z1 @ Y @ X1) * (wf * wp) + (Z @ Y1 @ X1) * (wt * wp))
-    RQr = RQ @ r
+    RQ = _mm3(Z2, Y, X) * (wf * wf) + _mm3(Z, Y2, X) * (wt * wt) + _mm3(Z, Y, X2) * (wp * wp) \
+        + 2.0 * (_mm3(Z1, Y1, X) * (wf * wt) + _mm3(Z1, Y, X1) * (wf * wp) + _mm3(Z, Y1, X1) * (wt * wp))
+    RQr = _mm(RQ, r)
     out = np.zeros(9)
     out[0] = RQr[0, 0]
     out[1] = RQr[1, 0]
