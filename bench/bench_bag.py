@@ -6,10 +6,15 @@
   verification scan of ``bag info``, CDR-decoded, into analysis series) beside the plain mcap
   reader, mcap + mcap_ros2, and rosbags (raw and decoded with its typestore) on the same
   bag; all readers interleaved, best of ``--repeats``, ratios from the same run.
+* writing: the Python a bag writer runs per message and per chunk end (what a node's tap
+  thread holds the GIL for beside the step loop): mcap's own chunk builder against ours
+  (admt_ros.bag.writer._ChunkBuilder), ``--chunk-messages`` JointState-sized messages on six
+  channels into memory, µs per ``add_message`` and ms per chunk end (``flush``), interleaved,
+  best of ``--repeats``; and whether the two files are the same bytes.
 * sperling: samples/s of admt_ros.analysis.sperling.sperling on one hour of 500 Hz data
   (ride quality + comfort, whole record + 5 s windows), spectral and psd methods.
 
-    .venv/bin/python bench/bench_bag.py [--seconds 3] [--messages 30000]
+    .venv/bin/python bench/bench_bag.py [--seconds 3] [--messages 30000] [--chunk-messages 3000] [--only PART]
 """
 from __future__ import annotations
 
@@ -203,6 +208,42 @@ def bench_reading(n_msgs: int, repeats: int = 5) -> dict:
         return res
 
 
+def bench_writing(n: int, repeats: int) -> dict:
+    import io
+
+    from mcap.writer import Writer
+
+    from admt_ros.bag import writer as wmod
+
+    def one(ours: bool):
+        buf = io.BytesIO()
+        w = Writer(buf, chunk_size=1 << 62)
+        if ours:
+            wmod._fast_chunks(w)
+        w.start(profile='ros2', library='bench')
+        sid = w.register_schema('sensor_msgs/msg/JointState', 'ros2msg', b'')
+        ch = [w.register_channel(f'/t{i}', 'cdr', sid) for i in range(6)]
+        data = bytes(316)                     # an 8-joint JointState
+        t0 = time.perf_counter()
+        for k in range(n):
+            w.add_message(ch[k % 6], log_time=1000 + k, data=data, publish_time=1000 + k, sequence=k)
+        t1 = time.perf_counter()
+        w.flush()
+        t2 = time.perf_counter()
+        w.finish()
+        return buf.getvalue(), (t1 - t0) / n * 1e6, (t2 - t1) * 1e3
+    best = {'mcap': [1e9, 1e9], 'ours': [1e9, 1e9]}
+    files = {}
+    for _ in range(repeats):
+        for side in ('mcap', 'ours'):
+            b, per, end = one(side == 'ours')
+            files[side] = b
+            best[side] = [min(best[side][0], per), min(best[side][1], end)]
+    return {'messages_per_chunk': n, **{f'{k}_us_per_message': round(v[0], 3) for k, v in best.items()},
+            **{f'{k}_ms_per_chunk_end': round(v[1], 3) for k, v in best.items()},
+            'same_bytes': files['mcap'] == files['ours']}
+
+
 def bench_sperling() -> dict:
     from admt_ros.analysis.sperling import sperling
     fs = 500.0
@@ -225,10 +266,12 @@ def main():
     ap.add_argument('--seconds', type=float, default=3.0)
     ap.add_argument('--messages', type=int, default=30000)
     ap.add_argument('--repeats', type=int, default=5, help='best of N for the readers')
-    ap.add_argument('--only', choices=['sperling', 'reading', 'recording'], action='append',
+    ap.add_argument('--chunk-messages', type=int, default=3000, help='writing: messages per chunk')
+    ap.add_argument('--only', choices=['sperling', 'reading', 'recording', 'writing'], action='append',
                     help='run only these parts (repeatable; default all)')
     a = ap.parse_args()
     parts = {'sperling': bench_sperling, 'reading': lambda: bench_reading(a.messages, a.repeats),
+             'writing': lambda: bench_writing(a.chunk_messages, a.repeats),
              'recording': lambda: bench_recording(a.seconds)}
     out = {'load_avg_1min_at_start': round(os.getloadavg()[0], 2)}
     for k, fn in parts.items():
