@@ -33,7 +33,7 @@ def skfuzzy_system(sigma_in, sigma_out, resolution, n_in=201):
     return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules)), uni_in
 
 
-def _skfuzzy(sim, X1, X2):
+def _skfuzzy_one_by_one(sim, X1, X2):
     ref = np.empty(len(X1))
     for n, (a, b) in enumerate(zip(X1, X2)):
         sim.input['e'] = a
@@ -43,9 +43,24 @@ def _skfuzzy(sim, X1, X2):
     return ref
 
 
+def _skfuzzy(sim, X1, X2):
+    """skfuzzy's output at every (X1, X2): its array inputs, one compute (13x faster than a
+    call per point), checked against a call per point on every ninth input (those first: skfuzzy
+    takes no scalar input after an array one)."""
+    some = slice(None, None, 9)
+    one_by_one = _skfuzzy_one_by_one(sim, X1[some], X2[some])
+    sim.input['e'] = np.asarray(X1, float)
+    sim.input['de'] = np.asarray(X2, float)
+    sim.compute()
+    ref = np.array(sim.output['u'], float)
+    assert ref.shape == (len(X1),)
+    np.testing.assert_array_equal(one_by_one, ref[some])
+    return ref
+
+
 @functools.lru_cache(maxsize=None)
 def _grid_reference(sigma_in, sigma_out, resolution, stride):
-    """skfuzzy on the grid, once for both engines (it is the slow part: ~10 s a setting)."""
+    """skfuzzy on the grid, once for both engines (it is the slow part)."""
     sim, uni = skfuzzy_system(sigma_in, sigma_out, resolution)
     g = uni[::stride]   # input grid on skfuzzy's universe points (its memberships are interpolated)
     X1, X2 = (a.ravel() for a in np.meshgrid(g, g))
