@@ -23,10 +23,11 @@ around the kernels free; 0.8 allows 0.25 T beyond the bare work. The wrappers co
 
 ``--time-mode realtime`` runs ``--seconds`` of simulated time in real time with ``--record``
 (FIFO, the default scheduling) and reports, for every tick of the plant's loop that stepped
-late, what the plant's Python was doing while the loop was away: a wrapped call (the
-callbacks, a marker drawing, a bag chunk's flush) or a garbage collection of 0.3 ms or more
-overlapping the absence, or nothing of ours (another thread holding the GIL, another
-process, the VM).
+late, why (``late_ticks.by_cause``): the loop away for 0.5 ms or more since the previous tick,
+with the wrapped calls (the callbacks, a marker drawing, a bag chunk's end) and garbage
+collections of 0.3 ms or more inside that absence, or 'nothing of ours' (another thread
+holding the GIL, another process, the VM); or the loop back at once and the steps themselves
+running past their due times ('steps longer than the period').
 
     .venv/bin/python bench/bench_step_path.py [--scenario NAME] [--seconds 2] [--reps 3]
                                               [--time-mode lockstep|realtime]
@@ -56,7 +57,7 @@ _who = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ''
 if _out and ('plant' in _who or 'controller' in _who):
     _acc = {}
     _long = []          # (name, start, duration) [ns, perf_counter = CLOCK_MONOTONIC] of calls over 0.3 ms
-    _late = []          # realtime: (tick start, previous tick end, late steps in the tick, worst lateness [s])
+    _late = []          # realtime: (tick start, previous tick end, late steps in it, previous tick's duration) [ns]
 
     def _wrap(cls, name, key=None):
         f = cls.__dict__.get(name)

@@ -73,7 +73,7 @@ class _ChunkBuilder(ChunkBuilder):
     changes is how long the writer holds the GIL: a node that records its own topics writes
     from a thread beside its step loop, and mcap's builder spent 2.9-4.7 ms of Python on
     ending a chunk of 3000 messages (1.2-1.9 ms now) and 4.5-5.7 µs per message (2.8-3.3 µs).
-    docs/graph.md, "The bag tap's chunk ends"."""
+    docs/graph.md, "Realtime: why the late ticks were late"."""
 
     def add_message(self, message):
         t = message.log_time
