@@ -9,7 +9,9 @@
   run next to it, and their median (goal >= 0.8); the same for the CPU time per step of one
   side (the plant process, the ping peer); and a third interleaved run, the ping peer doing
   the continuum plant's per-step work itself (``ping_model``), which separates what the
-  model costs from what the node costs.
+  model costs from what the node costs; and a fourth, both peers doing their node's per-step
+  work (``ping_model`` against ``pong_law``: the SMBSC law and its reference), the ceiling of
+  the lockstep ratio for nodes with no machinery around the work (``median_paired_work_ratio``).
 * ``startup``: the parts of a two-node ``admt-ros run`` start-up, each best of N: interpreter
   and imports of each node, the first call of the compiled kernels (numba cache load),
   discovery (a fresh node matching a running one), and the whole: ``admt-ros run
@@ -83,12 +85,30 @@ def _peer(role: str, seconds: float):
     z = np.zeros(8)
     ex = EventsExecutor()
     ex.add_node(node)
-    if role == 'pong':
+    if role in ('pong', 'pong_law'):
         pub = node.create_publisher(JointState, '/bench/effort_command', QOS)
 
         def answer(data):
             r = state.decode(data)
             pub.publish(cmd.encode(r[0], (), (), r[1] + 1.0))
+        if role == 'pong_law':
+            import gc
+
+            from admt_ros.core import scenario as scn
+            from admt_ros.ros.msgs import finite_vector
+            _, law, ref = scn.build(scn.load('continuum_circle_smbsc'))
+            law.compute(0.0, z, z, ref(0.0))             # compiled kernels loaded before timing
+            gc.collect()
+            gc.freeze()
+
+            def answer(data):                            # the controller's per-state work, no node
+                r = state.decode(data)
+                t_ns = r[0]
+                t = t_ns * 1e-9
+                u = np.asarray(law.compute(t, r[1].copy(), r[2].copy(), ref(t)), float)
+                if not finite_vector(u):
+                    u = np.zeros(8)
+                pub.publish(cmd.encode(t_ns, (), (), u))
         node.create_subscription(JointState, '/bench/joint_states', answer, QOS, raw=True)
         end = time.monotonic() + seconds + 30
         while time.monotonic() < end:
@@ -145,12 +165,12 @@ def _peer(role: str, seconds: float):
           flush=True)
 
 
-def pingpong(seconds: float, ping: str = 'ping') -> dict:
+def pingpong(seconds: float, ping: str = 'ping', pong: str = 'pong') -> dict:
     from admt_ros.harness import ros_domain
     with ros_domain() as dom:
         env = dict(os.environ, ROS_DOMAIN_ID=str(dom))
         me = [sys.executable, str(Path(__file__).resolve())]
-        pong = subprocess.Popen(me + ['--peer', 'pong', '--seconds', str(seconds)], env=env)
+        pong = subprocess.Popen(me + ['--peer', pong, '--seconds', str(seconds)], env=env)
         try:
             out = subprocess.run(me + ['--peer', ping, '--seconds', str(seconds)], env=env, capture_output=True,
                                  text=True, timeout=120)
@@ -574,7 +594,7 @@ def main():
                          "(0: normal scheduling; default: the node's, SCHED_FIFO 50)")
     ap.add_argument('--command-wait', type=float, default=None,
                     help="realtime runs: the plant's command_wait (default: the node's, 5 periods)")
-    ap.add_argument('--peer', choices=('ping', 'ping_model', 'pong', 'cost_pub', 'cost_sub'), help=argparse.SUPPRESS)
+    ap.add_argument('--peer', choices=('ping', 'ping_model', 'pong', 'pong_law', 'cost_pub', 'cost_sub'), help=argparse.SUPPRESS)
     ap.add_argument('--subs', type=int, default=0, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.peer in ('cost_pub', 'cost_sub'):
@@ -583,10 +603,11 @@ def main():
         return _peer(a.peer, a.seconds)
     out = {'benchmark': 'graph', 'load_1min_before': _load(), 'cores': os.cpu_count()}
     if not a.skip_lockstep:
-        pp, pm, ls = [], [], []
+        pp, pm, pw, ls = [], [], [], []
         for _ in range(a.lockstep_reps):              # interleaved
             pp.append(pingpong(a.seconds))
             pm.append(pingpong(a.seconds, 'ping_model'))
+            pw.append(pingpong(a.seconds, 'ping_model', 'pong_law'))
             ls.append(lockstep(a.seconds, a.dt))
         import statistics
         rates = [r['round_trips_per_s'] for r in pp]
@@ -609,7 +630,14 @@ def main():
                            # the ping peer doing the plant's per-step work (no node): what the model costs
                            'pingpong_model_round_trips_per_s': [r['round_trips_per_s'] for r in pm],
                            'pingpong_model_cpu_per_round_trip_s': [r['cpu_per_round_trip_s'] for r in pm],
-                           'median_paired_ratio_to_pingpong_model': statistics.median(model_ratios)}
+                           'median_paired_ratio_to_pingpong_model': statistics.median(model_ratios),
+                           # both peers doing their node's per-step work (the model's step, the
+                           # reference and the law, the codecs and finiteness checks) and nothing
+                           # else: the ceiling of the lockstep ratio for nodes with no machinery
+                           'pingpong_work_round_trips_per_s': [r['round_trips_per_s'] for r in pw],
+                           'paired_work_ratios': [w['round_trips_per_s'] / y for w, y in zip(pw, rates)],
+                           'median_paired_work_ratio': statistics.median(
+                               w['round_trips_per_s'] / y for w, y in zip(pw, rates))}
         print(json.dumps({'lockstep': out['lockstep']}), file=sys.stderr, flush=True)   # kept if a later part fails
     if not a.skip_startup:
         out['startup'] = startup(a.reps, gates=tuple(a.start_gate.split(',')))
