@@ -569,3 +569,49 @@ def fifo_allowed() -> bool:
     import sys
     return subprocess.run([sys.executable, '-c', 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, '
                            'os.sched_param(50))'], capture_output=True).returncode == 0
+
+
+def test_controller_samples_the_next_reference_ahead(ros_domain):
+    """Once a command is out the controller samples the reference at the next state's expected
+    time (the last two states' spacing) and uses that sample when the state comes: each time is
+    sampled once, a state at another time samples its own, and the commands are bit-equal to a
+    controller that samples every reference when its state arrives."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import JointState
+
+    from admt_ros.ros.controller_node import ControllerNode
+    s = scn.load('continuum_circle_smbsc').with_overrides(dt=DT)
+    spec = graph_spec(s, collect=False)
+    plant = scn.build(s)[0]
+    g = Graph(ros_domain)
+    try:
+        nodes = [g.add(ControllerNode('smbsc', node_name=f'smbsc_{i}', namespace='/continuum', context=g.ctx,
+                                      parameter_overrides=_params_list(spec.controller_params))) for i in (0, 1)]
+        asked, sent = [[], []], [[], []]
+        for i, n in enumerate(nodes):
+            inner = n.reference
+            n.reference = (lambda a: lambda t: (a.append(round(t * 1e9)), inner(t))[1])(asked[i])
+            n.pub_cmd.publish = sent[i].append
+        x = np.array(plant.initial_state(), float)
+        times = [0, 1, 2, 3, 5, 6]                            # ms; 5 is not the 4 expected after 3
+        for k in times:
+            msg = JointState()
+            msg.header.stamp.sec, msg.header.stamp.nanosec = 0, k * 1_000_000
+            msg.name = list(plant.joint_names)
+            q, qd = plant.measure(x)
+            msg.position, msg.velocity = [float(v) for v in q], [float(v) for v in qd]
+            data = serialize_message(msg)
+            for i, n in enumerate(nodes):
+                if i == 1:
+                    n._ref_ahead = None                     # the reference sampled on arrival
+                n._on_state(data)
+            x = plant.step(k * 1e-3, x, np.zeros(8), DT)
+        ms = [[v // 1_000_000 for v in a] for a in asked]
+        # 4 asked ahead, unused; 5 on arrival, then 7 ahead (5 + 2), unused; 6 on arrival, 7 ahead
+        assert ms[0] == [0, 1, 2, 3, 4, 5, 7, 6, 7]
+        assert len(sent[0]) == len(sent[1]) == len(times)
+        eff = [[(m.header.stamp.nanosec, list(m.effort)) for m in (deserialize_message(b, JointState) for b in out)]
+               for out in sent]
+        assert eff[0] == eff[1]                              # exactly: the same sample, not a close one
+    finally:
+        g.close()

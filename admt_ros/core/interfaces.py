@@ -239,7 +239,9 @@ class Reference(Configurable):
     """A reference trajectory in the joints of one plant (joint_names order).
 
     Constructed as ``RefClass(plant, **params)``: plant-specific references (e.g. the
-    continuum circle via inverse kinematics) use the plant model's geometry.
+    continuum circle via inverse kinematics) use the plant model's geometry. A sample is a
+    function of t alone (no state kept between calls, in any order): the controller node
+    samples the next period's time while the plant steps.
     """
 
     joint_names: tuple[str, ...] = ()

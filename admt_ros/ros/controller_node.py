@@ -158,6 +158,7 @@ class ControllerNode(CallerLogging, Node):
         self._idx = None
         self._js_codec = None
         self._last_t = None
+        self._ref_ahead = None              # (t_ns, reference, its sample): the next state's, sampled ahead
         self._active = False            # answered ~/ready or a state: reporting on /diagnostics
         self._hello = False
         rp = cfg['reference_period']
@@ -383,9 +384,14 @@ class ControllerNode(CallerLogging, Node):
             self._next_ref_ns = 0
             self.get_logger().info(f'state time went back from t = {self._last_t * 1e-9:.6g} s to t = '
                                    f'{t_ns * 1e-9:.6g} s (plant reset?): control law reset')
+        step_ns = t_ns - self._last_t if self._last_t is not None else 0
         self._last_t = t_ns
         t = t_ns * 1e-9
-        ref = self.reference(t)
+        ahead = self._ref_ahead
+        if ahead is not None and ahead[0] == t_ns and ahead[1] is self.reference:
+            ref = ahead[2]
+        else:
+            ref = self.reference(t)
         u = np.asarray(self.law.compute(t, q, qd, ref), float)
         if not msgs.finite_vector(u):
             self.counts['nonfinite_commands'] += 1
@@ -412,6 +418,15 @@ class ControllerNode(CallerLogging, Node):
                 if tap is not None or p in live:
                     emit(self, p, filler.fill(t_ns, o), now, t_ns)
         self.counts['answered'] += 1
+        # the next state's reference, sampled now that the command is out: the plant steps while
+        # we do this, so in lockstep it is off the round trip. A reference is a function of t
+        # alone (core.interfaces.Reference); a state at another time samples its own.
+        self._ref_ahead = None
+        if step_ns > 0:
+            try:
+                self._ref_ahead = (t_ns + step_ns, self.reference, self.reference((t_ns + step_ns) * 1e-9))
+            except Exception:          # noqa: BLE001 - that time's own call raises it, if it comes
+                pass
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params):
