@@ -481,6 +481,8 @@ class PlantNode(CallerLogging, Node):
         now = time.time_ns() if tap is not None else None   # log time = publication time (the recorder's: receipt)
         self.pub_js.publish(data)          # first: the controller computes while we publish the rest
         self.published[self._t_js] += 1
+        if k:
+            self._c_last = time.process_time()
         if tap is not None:
             tap.put(self._t_js, data, now, t_ns)
         self.last_state_t_ns = t_ns
@@ -677,13 +679,12 @@ class PlantNode(CallerLogging, Node):
             mark('plant: first step')
             self._w_first = now
             self._w_first_epoch = time.time()
-            self._c_first = time.process_time()
+            self._c_first = self._c_last = time.process_time()
             # paused time counts from the first step on (a paused start is no part of the run)
             self._paused_s = 0.0
             self._paused_at = now if self._paused_at is not None else None
             self._window = (now, self.counts['steps'], 0.0)
-        self._w_last = now
-        self._c_last = time.process_time()
+        self._w_last = now             # the CPU clock (a system call) is read after the state is out
         self.u_applied = u
         return True
 
