@@ -13,9 +13,9 @@ node's surroundings (executor, DDS, the other process) cost the same code: cold 
 
 ``critical_path_us`` estimates what a lockstep round trip waits for beyond the two
 ``publish`` calls: the plant's callback up to its ``publish`` (decode, checks, the step, the
-state's encode) and the controller's callback up to its ``publish`` (decode, reference,
-law, encode); the bare ping-pong of ``bench_graph.py`` does a decode and an encode on each
-side. Each run is paired with a run of that bare ping-pong just before it: with its round
+state's encode) and the controller's callback up to its ``publish`` (decode, law, encode;
+the next state's reference is sampled after the ``publish``); the bare ping-pong of
+``bench_graph.py`` does a decode and an encode on each side. Each run is paired with a run of that bare ping-pong just before it: with its round
 trip T, ``ratio_bound_compiled_work_only`` = T / (T + the model's step and the law inside the
 nodes) is the most a lockstep step could reach of the bare rate were the nodes' Python
 around the kernels free; 0.8 allows 0.25 T beyond the bare work. The wrappers cost about
@@ -272,10 +272,12 @@ def critical_path(nodes: dict) -> dict:
     def med(d, k):
         return d.get(k, {}).get('median_us', 0.0)
     # the plant's callback: everything but the state's publish and what follows it (outputs,
-    # markers, /clock: not subscribed in this run); the controller's: everything but its publish
+    # markers, /clock: not subscribed in this run)
     plant = med(pl, 'PlantNode._on_command') - med(pl, 'PlantNode._publish_state') + \
         med(pl, 'JointStateCodec.encode') + med(pl, 'JointStateCodec.finite')
-    ctrl = med(co, 'ControllerNode._on_state') - med(co, 'Publisher.publish')
+    # the controller's: everything but its publish and the next state's reference, sampled after
+    # the publish (a lockstep state always comes at the time it was sampled for)
+    ctrl = med(co, 'ControllerNode._on_state') - med(co, 'Publisher.publish') - med(co, 'reference')
     pong = med(co, 'JointStateCodec.decode') + med(co, 'JointStateCodec.encode')
     return {'plant_us': plant, 'controller_us': ctrl, 'bare_pong_equivalent_us': pong,
             'beyond_bare_us': plant + ctrl - pong - med(pl, 'JointStateCodec.encode'),
