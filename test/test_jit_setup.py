@@ -42,7 +42,7 @@ def test_numba_blas_works_after_the_light_probe():
 
 
 def test_the_prr3_model_steps_with_its_lapack_calls():
-    """The 3PRR's cached kernels call np.linalg.solve: their first call loads LAPACK."""
+    """The 3PRR's cached kernels call LAPACK (np.linalg.eigvalsh in its post-step check): their first call loads it."""
     out = _run('import sys, numpy as np\n'
                'from admt_ros.core import registry\n'
                'm = registry.plant_class("prr3")()\n'

@@ -10,7 +10,7 @@ needs them (numba/_helperlib's ``import_cython_function``), and compiling such a
 imports scipy.linalg itself (``ensure_blas``/``ensure_lapack``), so the probe can be answered
 without the import: scipy is there (``find_spec``) and has numba's integer width (numba's own
 ``_check_lapack_int_width``, which reads ``scipy.__config__``). Models that use LAPACK (the
-3PRR's ``np.linalg.solve``) load scipy.linalg at their first such call, as before; the others
+3PRR's ``np.linalg.eigvalsh``) load scipy.linalg at their first such call, as before; the others
 never do. Anything unexpected in numba's layout: the probe runs as numba wrote it."""
 from __future__ import annotations
 

@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from ..core.jit import njit
+from .small_lu import lu_factor_into as _lu_factor_into, lu_solve_into as _lu_solve_into
 
 # ----------------------------------------------------------------------------- kernels
 
@@ -397,57 +398,6 @@ def _id_partials_into(x, acc, ao, mass, inertia, k1, s0, k2, c1, c2, g, damping_
                 out[c, c] += c1[k] if is_s else c2[k]
         else:
             out[c, c] += k1[k] if is_s else k2[k]
-
-
-@njit(cache=True)
-def _lu_factor_into(A, piv):
-    """In-place LU with partial pivoting (small dense A). False if A is singular or not finite."""
-    N = A.shape[0]
-    for k in range(N):
-        p = k
-        big = abs(A[k, k])
-        for i in range(k + 1, N):
-            if abs(A[i, k]) > big:
-                big = abs(A[i, k])
-                p = i
-        if not (big > 0.0 and big < math.inf):
-            return False
-        piv[k] = p
-        if p != k:
-            for j in range(N):
-                tmp = A[k, j]
-                A[k, j] = A[p, j]
-                A[p, j] = tmp
-        inv = 1.0 / A[k, k]
-        for i in range(k + 1, N):
-            A[i, k] *= inv
-            lik = A[i, k]
-            for j in range(k + 1, N):
-                A[i, j] -= lik * A[k, j]
-    return True
-
-
-@njit(cache=True)
-def _lu_solve_into(A, piv, b, x):
-    N = A.shape[0]
-    for i in range(N):
-        x[i] = b[i]
-    for k in range(N):
-        p = piv[k]
-        if p != k:
-            tmp = x[k]
-            x[k] = x[p]
-            x[p] = tmp
-    for i in range(N):
-        s = x[i]
-        for j in range(i):
-            s -= A[i, j] * x[j]
-        x[i] = s
-    for i in range(N - 1, -1, -1):
-        s = x[i]
-        for j in range(i + 1, N):
-            s -= A[i, j] * x[j]
-        x[i] = s / A[i, i]
 
 
 def rosenbrock_tableau(alpha, gamma, b):

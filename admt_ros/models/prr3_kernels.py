@@ -28,6 +28,7 @@ except ImportError:  # pragma: no cover
         if a and callable(a[0]):
             return a[0]
         return lambda f: f
+from .small_lu import lu, lu_solve, lu_solve_columns, solve
 
 ND = 9      # dependent coordinates (x .. alpha_3)
 NQ = 12
@@ -378,7 +379,8 @@ def null_space(q, prm):
     Ad = np.ascontiguousarray(A[:, :9])
     As = np.ascontiguousarray(A[:, 9:])
     S = np.zeros((12, 3))
-    S[:9, :] = -np.linalg.solve(Ad, As)
+    F, piv = lu(Ad)
+    S[:9, :] = -lu_solve_columns(F, piv, As)
     for i in range(3):
         S[9 + i, i] = 1.0
     return S
@@ -393,7 +395,8 @@ def reduced(q, v, prm, Qgen):
     """
     A, _ = jacobian(q, q, prm, False)
     Ad = np.ascontiguousarray(A[:, :9])
-    X = np.linalg.solve(Ad, np.ascontiguousarray(A[:, 9:]))
+    F, piv = lu(Ad)                   # one factorisation for both solves
+    X = lu_solve_columns(F, piv, np.ascontiguousarray(A[:, 9:]))
     S = np.zeros((12, 3))
     S[:9, :] = -X
     for i in range(3):
@@ -401,7 +404,7 @@ def reduced(q, v, prm, Qgen):
     qd = S @ v
     quad = quad_terms(q, qd, prm)
     gam = np.zeros(12)
-    gam[:9] = -np.linalg.solve(Ad, quad)
+    gam[:9] = -lu_solve(F, piv, quad)
     Mm, c, G = mass_coriolis_gravity(q, qd, prm)
     Mr = S.T @ (Mm @ S)
     rhs = S.T @ (Qgen + G - c - Mm @ gam)
@@ -428,7 +431,7 @@ def generalized_force(q, F, fext, mx, prm):
 def accel(q, v, F, fext, mx, prm):
     Q = generalized_force(q, F, fext, mx, prm)
     qd, Mr, rhs = reduced(q, v, prm, Q)
-    vd = np.linalg.solve(Mr, rhs)
+    vd = solve(Mr, rhs)
     return qd, vd
 
 
@@ -447,7 +450,7 @@ def project(q, prm, tol, max_iter):
         if it == max_iter:
             break
         A, _ = jacobian(q, q, prm, False)
-        dq = np.linalg.solve(np.ascontiguousarray(A[:, :9]), f)
+        dq = solve(A[:, :9], f)
         for k in range(9):
             q[k] -= dq[k]
     return q, res, max_iter
@@ -480,10 +483,11 @@ def conditioning(q, prm):
     """(1-norm cond(A_d), min eigenvalue of S^T M S, max eigenvalue)."""
     A, _ = jacobian(q, q, prm, False)
     Ad = np.ascontiguousarray(A[:, :9])
-    Ai = np.linalg.inv(Ad)
+    F, piv = lu(Ad)
+    Ai = lu_solve_columns(F, piv, np.eye(9))
     cond = np.max(np.sum(np.abs(Ad), axis=0)) * np.max(np.sum(np.abs(Ai), axis=0))   # 1-norm condition
     S = np.zeros((12, 3))
-    S[:9, :] = -np.linalg.solve(Ad, np.ascontiguousarray(A[:, 9:]))
+    S[:9, :] = -lu_solve_columns(F, piv, np.ascontiguousarray(A[:, 9:]))
     for i in range(3):
         S[9 + i, i] = 1.0
     Mm, c, G = mass_coriolis_gravity(q, q * 0.0, prm)
