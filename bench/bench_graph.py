@@ -10,8 +10,9 @@
   side (the plant process, the ping peer); and a third interleaved run, the ping peer doing
   the continuum plant's per-step work itself (``ping_model``), which separates what the
   model costs from what the node costs; and a fourth, both peers doing their node's per-step
-  work (``ping_model`` against ``pong_law``: the SMBSC law and its reference), the ceiling of
-  the lockstep ratio for nodes with no machinery around the work (``median_paired_work_ratio``).
+  work (``ping_model`` against ``pong_law``: the SMBSC law, and the reference sampled after
+  the answer for the next state, as the controller node does), the ceiling of the lockstep
+  ratio for nodes with no machinery around the work (``median_paired_work_ratio``).
 * ``startup``: the parts of a two-node ``admt-ros run`` start-up, each best of N: interpreter
   and imports of each node, the first call of the compiled kernels (numba cache load),
   discovery (a fresh node matching a running one), and the whole: ``admt-ros run
@@ -101,14 +102,21 @@ def _peer(role: str, seconds: float):
             gc.collect()
             gc.freeze()
 
+            ahead = [None, None, None]                   # t_ns sampled ahead, its sample, the last t_ns
+
             def answer(data):                            # the controller's per-state work, no node
                 r = state.decode(data)
                 t_ns = r[0]
                 t = t_ns * 1e-9
-                u = np.asarray(law.compute(t, r[1].copy(), r[2].copy(), ref(t)), float)
+                rs = ahead[1] if ahead[0] == t_ns else ref(t)
+                u = np.asarray(law.compute(t, r[1].copy(), r[2].copy(), rs), float)
                 if not finite_vector(u):
                     u = np.zeros(8)
                 pub.publish(cmd.encode(t_ns, (), (), u))
+                if ahead[2] is not None and t_ns > ahead[2]:  # as the node does: the last two states' spacing
+                    nxt = 2 * t_ns - ahead[2]
+                    ahead[0], ahead[1] = nxt, ref(nxt * 1e-9)
+                ahead[2] = t_ns
         node.create_subscription(JointState, '/bench/joint_states', answer, QOS, raw=True)
         end = time.monotonic() + seconds + 30
         while time.monotonic() < end:
