@@ -6,7 +6,11 @@ clone) has an empty cache, so the first start of each node would spend 20-60 s c
 command makes the calls a node makes at start-up (the plant's step, outputs, markers and
 diagnostics; the reference and the law) and five steps of its batch path (the compiled closed
 loops of ``reproduce``, ``run --compare-batch`` and the sweeps) for every shipped scenario, or
-the ones named, and says what it compiled; afterwards nodes start in about a second.
+the ones named, and says what it compiled; afterwards nodes start in about a second. Without
+scenario names it also compiles the batch kernels of the ``reproduce`` commands and options
+that no shipped scenario selects (the continuum's ``integrator: rk4``, the four-bar's
+compiled run, the train's block runs with and without wheel-rail creep): 6-7 s of CPU a
+user's first ``reproduce`` would otherwise spend.
 ``ros2 run admt_ros admt-ros warmup`` runs it from a colcon install.
 """
 from __future__ import annotations
@@ -38,6 +42,22 @@ def warm_up(s) -> None:
     scn.run_batch(s.with_overrides(duration=5 * dt))
 
 
+def warm_up_batch_options() -> list[str]:
+    """The batch kernels no shipped scenario's nodes or batch path compile: what the reproduce
+    commands, the sweeps and the non-default options call. Returns what it warmed."""
+    import numpy as np
+
+    from .models.continuum import ContinuumArm
+    from .models.fourbar import FourBarPlant
+    from .models.train import TrainPlant
+    arm = ContinuumArm(integrator='rk4')
+    arm.step(0.0, arm.initial_state(), np.zeros(len(arm.input_names)), 1e-3)
+    FourBarPlant(configuration='clearance').run(0.002)        # reproduce fourbar, the sweeps
+    TrainPlant().simulate_fast(0.01)                            # reproduce train
+    TrainPlant(wheelset_model='creep').simulate_fast(0.01)      # reproduce hunting
+    return ['continuum integrator rk4', 'four-bar batch run', 'train block runs (track-following, creep)']
+
+
 def run(args) -> int:
     from .core import scenario as scn
     names = args.scenarios or scn.list_scenarios()
@@ -48,5 +68,9 @@ def run(args) -> int:
         t0 = time.monotonic()
         warm_up(scn.load(name))
         print(f'  {name}: {time.monotonic() - t0:.1f} s', flush=True)
+    if not args.scenarios:
+        t0 = time.monotonic()
+        what = warm_up_batch_options()
+        print(f'  {", ".join(what)}: {time.monotonic() - t0:.1f} s', flush=True)
     print(f'admt-ros warmup: done in {time.monotonic() - t_all:.1f} s', flush=True)
     return 0

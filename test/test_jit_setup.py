@@ -50,3 +50,13 @@ def test_the_prr3_model_steps_with_its_lapack_calls():
                'y = m.step(0.0, x.copy(), np.zeros(len(m.input_names)), m.default_dt)\n'
                'print(bool(np.all(np.isfinite(y))), "scipy.linalg" in sys.modules)')
     assert out[-1] == 'True True'
+
+
+def test_warmup_compiles_the_batch_options_no_scenario_selects():
+    """`admt-ros warmup` (no names) also compiles what the reproduce commands call beyond the
+    scenarios: the continuum's rk4 integrator, the four-bar's run, the train's block runs."""
+    from admt_ros import warmup_cli
+    from admt_ros.models import continuum_kernels as CK, fourbar_core as FC, train_mbs as TM
+    assert len(warmup_cli.warm_up_batch_options()) == 3
+    for f in (CK.rk4_bounded_advance, FC.run_profile, TM._run_block_linear, TM._run_block_nl):
+        assert f.signatures, f.__name__

@@ -104,6 +104,7 @@ def grid_search(step_deg=0.5):
     for i, j in np.argwhere(loc):
         k = np.linalg.lstsq(M[i, j, :, :3], M[i, j, :, 3], rcond=None)[0]
         r = least_squares(lambda z: system.evaluate(z[None])[0][0], np.r_[k, g[i], g[j]],
+                          jac=lambda z: system.evaluate(z[None])[1][0],        # the system's own Jacobian
                           xtol=1e-15, ftol=1e-15, gtol=1e-15)
         y = hcm.representative(r.x)
         res = float(np.max(np.abs(r.fun)))
