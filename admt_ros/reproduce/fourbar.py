@@ -30,7 +30,7 @@ KEYS = ('impacts', 'follower_max_accel_rad_s2', 'max_contact_force_n')
 def add_arguments(p):
     p.add_argument('--json', metavar='PATH', help='write the results as JSON')
     p.add_argument('--plots', metavar='DIR', help='write Figs. 9-24 as PNG into DIR')
-    p.add_argument('--quick', action='store_true', help='coarser sweeps (fewer values and cycles)')
+    p.add_argument('--quick', action='store_true', help='coarser sweeps (fewer values and cycles), the convergence table at two tolerances')
     p.add_argument('--workers', type=int_range(0), default=0, help='processes for the sweeps (0: all cores)')
     p.add_argument('--scheduler', metavar='ADDRESS',
                    help='run the sweeps (Figs. 17, 22-24, the ensemble) on a Dask cluster (tcp://host:port)')
@@ -83,13 +83,13 @@ def _ensemble(n, workers, progress, scheduler=None, engine=None):
     return out
 
 
-def convergence_table(with_scipy=True):
+def convergence_table(with_scipy=True, rtols=(2e-8, 1e-8, 5e-9, 2.5e-9)):
     """Impacts / peaks when the tolerance is halved, and against scipy's solve_ivp (docs/fourbar.md)."""
     from ..models.fourbar import FourBarPlant
     from ..models.fourbar_scipy import run_solve_ivp
     rows = []
     for case, T in (('clearance', 0.3), ('clearance_compliant', DURATION), ('clearance', DURATION)):
-        for rt in (2e-8, 1e-8, 5e-9, 2.5e-9):
+        for rt in rtols:
             x = FourBarPlant(configuration=case, rtol=rt, atol=rt / 100).run(T)['state']
             rows.append({'case': case, 'horizon_s': T, 'integrator': 'DP5(4) compiled', 'rtol': rt,
                          'impacts': int(x[8]), 'max_contact_force_n': float(x[16]),
@@ -164,7 +164,8 @@ def run(args) -> int:
             'compliant_stiffness', list(np.linspace(0.0, 20.0, nval)), {'configuration': 'clearance_compliant'}, cyc,
             tr, workers=workers, progress=progress, engine=eng)
 
-    conv = convergence_table(with_scipy=not args.quick)
+    # --quick: the tolerance halved once (1e-8 -> 5e-9), not three times, and no solve_ivp
+    conv = convergence_table(with_scipy=not args.quick, rtols=(1e-8, 5e-9) if args.quick else (2e-8, 1e-8, 5e-9, 2.5e-9))
 
     # --- print
     print('Table 4 (six cycles, 0-5.16 s, 70 rpm, Theta = 441 deg as printed, c = 0.5 mm)')
