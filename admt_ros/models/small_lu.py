@@ -2,8 +2,9 @@
 
 numba's ``np.linalg.solve`` copies both operands into Fortran order and calls LAPACK's
 ``dgesv`` through a C wrapper: 1.5-2.5 µs for a 9 x 9 system, most of it the call, where the
-arithmetic is about 0.3 µs. The 3PRR's step solves 17 such systems (docs/graph.md, "The
-3PRR's solves"), the continuum's Rosenbrock step one 8 x 8 per stage. These loops are the
+arithmetic is about 0.3 µs. The 3PRR's step solved 17 small systems that way (docs/graph.md,
+"The 3PRR's solves"); the continuum's Rosenbrock step factors its 8 x 8 once a step and solves
+it once a stage. These loops are the
 textbook right-looking elimination (Golub & Van Loan, Algorithm 3.4.1): the results agree with
 LAPACK's to rounding (~1e-16 relative for the well-conditioned matrices the plants keep to; the
 3PRR stops at cond > ``singular_cond``), not bit for bit.
