@@ -83,7 +83,12 @@ def _ensemble(n, workers, progress, scheduler=None, engine=None):
     return out
 
 
-def convergence_table(with_scipy=True, rtols=(2e-8, 1e-8, 5e-9, 2.5e-9)):
+#: the convergence table's tolerances: halved three times, once with --quick
+CONVERGENCE_RTOLS = (2e-8, 1e-8, 5e-9, 2.5e-9)
+QUICK_CONVERGENCE_RTOLS = (1e-8, 5e-9)
+
+
+def convergence_table(with_scipy=True, rtols=CONVERGENCE_RTOLS):
     """Impacts / peaks when the tolerance is halved, and against scipy's solve_ivp (docs/fourbar.md)."""
     from ..models.fourbar import FourBarPlant
     from ..models.fourbar_scipy import run_solve_ivp
@@ -164,8 +169,8 @@ def run(args) -> int:
             'compliant_stiffness', list(np.linspace(0.0, 20.0, nval)), {'configuration': 'clearance_compliant'}, cyc,
             tr, workers=workers, progress=progress, engine=eng)
 
-    # --quick: the tolerance halved once (1e-8 -> 5e-9), not three times, and no solve_ivp
-    conv = convergence_table(with_scipy=not args.quick, rtols=(1e-8, 5e-9) if args.quick else (2e-8, 1e-8, 5e-9, 2.5e-9))
+    conv = convergence_table(with_scipy=not args.quick,         # --quick: no solve_ivp either
+                             rtols=QUICK_CONVERGENCE_RTOLS if args.quick else CONVERGENCE_RTOLS)
 
     # --- print
     print('Table 4 (six cycles, 0-5.16 s, 70 rpm, Theta = 441 deg as printed, c = 0.5 mm)')
