@@ -28,7 +28,7 @@ except ImportError:  # pragma: no cover
         if a and callable(a[0]):
             return a[0]
         return lambda f: f
-from .small_lu import lu, lu_solve, lu_solve_columns, solve
+from .small_lu import lu, lu_solve, lu_solve_columns, lu_solve_into, solve
 
 ND = 9      # dependent coordinates (x .. alpha_3)
 NQ = 12
@@ -260,9 +260,13 @@ def _euler_body(psi, theta):
     """E_b (omega_body = E_b [psi', theta', phi']) and its partials d/dpsi, d/dtheta."""
     cp, sp = math.cos(psi), math.sin(psi)
     ct, st = math.cos(theta), math.sin(theta)
-    E = np.array([[1.0, 0.0, -st], [0.0, cp, ct * sp], [0.0, -sp, ct * cp]])
-    Ep = np.array([[0.0, 0.0, 0.0], [0.0, -sp, ct * cp], [0.0, -cp, -ct * sp]])
-    Et = np.array([[0.0, 0.0, -ct], [0.0, 0.0, -st * sp], [0.0, 0.0, -st * cp]])
+    # filled in place: numba builds np.array([[...], ...]) through lists (0.58 us for these three)
+    E = np.zeros((3, 3))
+    Ep = np.zeros((3, 3))
+    Et = np.zeros((3, 3))
+    E[0, 0] = 1.0; E[0, 2] = -st; E[1, 1] = cp; E[1, 2] = ct * sp; E[2, 1] = -sp; E[2, 2] = ct * cp
+    Ep[1, 1] = -sp; Ep[1, 2] = ct * cp; Ep[2, 1] = -cp; Ep[2, 2] = -ct * sp
+    Et[0, 2] = -ct; Et[1, 2] = -st * sp; Et[2, 2] = -st * cp
     return E, Ep, Et
 
 
@@ -276,7 +280,10 @@ def mass_coriolis_gravity(q, qd, prm):
     G = np.zeros(12)
     for k in range(3):
         Mm[k, k] = Mp
-    D = np.array([0.5, 1.0, 0.5]) * (kp * Mp * b * b)
+    D = np.empty(3)
+    D[0] = 0.5 * (kp * Mp * b * b)
+    D[1] = 1.0 * (kp * Mp * b * b)
+    D[2] = 0.5 * (kp * Mp * b * b)
     E, Ep, Et = _euler_body(q[3], q[4])
     # J = E^T D E
     for i in range(3):
@@ -373,16 +380,55 @@ def quad_terms(q, qd, prm):
 
 
 @njit(cache=True)
+def _basis(A):
+    """(S (12, 3), LU of A_d, its pivots): S = [-A_d^-1 A_s; I], A_d = A[:, :9], A_s = A[:, 9:]
+    (the coordinate partitioning of Eq. 15), A_d factored once for the caller's other solves."""
+    F, piv = lu(A[:, :9])
+    S = np.zeros((12, 3))
+    b = np.empty(9)
+    x = np.empty(9)
+    for j in range(3):
+        for i in range(9):
+            b[i] = A[i, 9 + j]
+        lu_solve_into(F, piv, b, x)
+        for i in range(9):
+            S[i, j] = -x[i]
+        S[9 + j, j] = 1.0
+    return S, F, piv
+
+
+@njit(cache=True)
+def _sts(S, Mm):
+    """S^T M S (3, 3) of S (12, 3) and M (12, 12) in loops: numba's @ calls BLAS, whose two
+    dgemm calls cost more than these 540 multiplications."""
+    MS = np.empty((12, 3))
+    for i in range(12):
+        s0 = 0.0
+        s1 = 0.0
+        s2 = 0.0
+        for k in range(12):
+            mik = Mm[i, k]
+            s0 += mik * S[k, 0]
+            s1 += mik * S[k, 1]
+            s2 += mik * S[k, 2]
+        MS[i, 0] = s0
+        MS[i, 1] = s1
+        MS[i, 2] = s2
+    Mr = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            s = 0.0
+            for k in range(12):
+                s += S[k, a] * MS[k, b]
+            Mr[a, b] = s
+    return Mr
+
+
+@njit(cache=True)
 def null_space(q, prm):
     """S (12, 3) with A S = 0 and S[9:] = I (coordinate partitioning of Eq. 15)."""
     A, quad = jacobian(q, q, prm, False)
-    Ad = np.ascontiguousarray(A[:, :9])
-    As = np.ascontiguousarray(A[:, 9:])
-    S = np.zeros((12, 3))
-    F, piv = lu(Ad)
-    S[:9, :] = -lu_solve_columns(F, piv, As)
-    for i in range(3):
-        S[9 + i, i] = 1.0
+    S, F, piv = _basis(A)
     return S
 
 
@@ -392,22 +438,29 @@ def reduced(q, v, prm, Qgen):
 
     Returns (qdot (12), Mr = S^T M S (3, 3), rhs (3)) with
     Mr v' = rhs = S^T (Q + G - c - M gamma), gamma = Sdot v = [-A_d^-1 Adot qdot; 0].
+    The products are loops (see :func:`_sts`).
     """
     A, _ = jacobian(q, q, prm, False)
-    Ad = np.ascontiguousarray(A[:, :9])
-    F, piv = lu(Ad)                   # one factorisation for both solves
-    X = lu_solve_columns(F, piv, np.ascontiguousarray(A[:, 9:]))
-    S = np.zeros((12, 3))
-    S[:9, :] = -X
-    for i in range(3):
-        S[9 + i, i] = 1.0
-    qd = S @ v
+    S, F, piv = _basis(A)             # one factorisation for both solves
+    qd = np.empty(12)
+    for i in range(12):
+        qd[i] = S[i, 0] * v[0] + S[i, 1] * v[1] + S[i, 2] * v[2]
     quad = quad_terms(q, qd, prm)
-    gam = np.zeros(12)
-    gam[:9] = -lu_solve(F, piv, quad)
+    g9 = lu_solve(F, piv, quad)
     Mm, c, G = mass_coriolis_gravity(q, qd, prm)
-    Mr = S.T @ (Mm @ S)
-    rhs = S.T @ (Qgen + G - c - Mm @ gam)
+    Mr = _sts(S, Mm)
+    w = np.empty(12)
+    for i in range(12):
+        s = 0.0
+        for k in range(9):            # M gamma, gamma = [-g9; 0]
+            s -= Mm[i, k] * g9[k]
+        w[i] = Qgen[i] + G[i] - c[i] - s
+    rhs = np.empty(3)
+    for a in range(3):
+        s = 0.0
+        for k in range(12):
+            s += S[k, a] * w[k]
+        rhs[a] = s
     return qd, Mr, rhs
 
 
@@ -482,16 +535,21 @@ def rk4_steps(q, v, F, fext, mx, prm, h, n, tol):
 def conditioning(q, prm):
     """(1-norm cond(A_d), min eigenvalue of S^T M S, max eigenvalue)."""
     A, _ = jacobian(q, q, prm, False)
-    Ad = np.ascontiguousarray(A[:, :9])
-    F, piv = lu(Ad)
+    S, F, piv = _basis(A)
     Ai = lu_solve_columns(F, piv, np.eye(9))
-    cond = np.max(np.sum(np.abs(Ad), axis=0)) * np.max(np.sum(np.abs(Ai), axis=0))   # 1-norm condition
-    S = np.zeros((12, 3))
-    S[:9, :] = -lu_solve_columns(F, piv, np.ascontiguousarray(A[:, 9:]))
-    for i in range(3):
-        S[9 + i, i] = 1.0
-    Mm, c, G = mass_coriolis_gravity(q, q * 0.0, prm)
-    Mr = S.T @ (Mm @ S)
+    na = 0.0
+    ni = 0.0
+    for j in range(9):                # 1-norms: the largest column sums of |A_d| and |A_d^-1|
+        sa = 0.0
+        si = 0.0
+        for i in range(9):
+            sa += abs(A[i, j])
+            si += abs(Ai[i, j])
+        na = max(na, sa)
+        ni = max(ni, si)
+    cond = na * ni
+    Mm, c, G = mass_coriolis_gravity(q, np.zeros(12), prm)
+    Mr = _sts(S, Mm)
     Mr = 0.5 * (Mr + Mr.T)
     ev = np.linalg.eigvalsh(Mr)
     return cond, ev[0], ev[-1]
