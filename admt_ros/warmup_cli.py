@@ -32,7 +32,12 @@ def warm_up(s) -> None:
     plant, ctrl, ref = scn.build(s)
     dt = s.dt or plant.default_dt
     x0 = np.array(plant.initial_state(), float)
-    plant.step(0.0, x0.copy(), np.zeros(len(plant.input_names)), dt)
+    u0 = np.zeros(len(plant.input_names))
+    q0, qd0 = plant.measure(x0)
+    plant.step(0.0, x0.copy(), u0, dt)
+    # the node's step path: the state's arrays written into its message template (float64 vectors)
+    plant.step_into(0.0, x0.copy(), u0, dt, dt, np.zeros(len(q0)), np.zeros(len(qd0)),
+                    np.zeros(len(plant.joint_efforts(0.0, x0, u0))))
     plant.outputs(0.0, x0)
     plant.markers(0.0, x0)
     plant.diagnostics(0.0, x0)

@@ -71,8 +71,9 @@ def _load():
 # ----------------------------------------------------------------------------- ping-pong
 def _peer(role: str, seconds: float):
     """One side of the ping-pong (a child process): 'ping' starts and counts, 'pong' answers;
-    'ping_model' is 'ping' doing the continuum plant's per-step work on each answer (step,
-    measure, joint efforts, encode, finiteness checks) without the node around it."""
+    'ping_model' is 'ping' doing the continuum plant's per-step work on each answer (the step
+    writing the state's arrays into the message template, its bytes, the finiteness checks)
+    without the node around it."""
     import numpy as np
     import rclpy
     from rclpy.experimental import EventsExecutor
@@ -132,18 +133,20 @@ def _peer(role: str, seconds: float):
         from admt_ros.ros.msgs import finite_vector
         m = ContinuumArm()
         xs = [np.array(m.initial_state(), float)]
-        m.step(0.0, xs[0].copy(), z, 1e-3)              # compiled kernels loaded before timing
+        m.step_into(0.0, xs[0].copy(), z, 1e-3, 1e-3, *state.views)   # compiled kernels loaded before timing
         gc.collect()
         gc.freeze()                                      # as run_node does
 
-        def answer(r):
+        views = state.views
+
+        def answer(r):                                   # as the plant node: step_into its template
             u = r[3]
             if not finite_vector(u):
                 return
             u = u.copy()
-            xs[0] = m.step(n['k'] * 1e-3, xs[0], u, 1e-3)
-            q, qd = m.measure(xs[0])
-            data = state.encode(r[0] + 1, q, qd, m.joint_efforts(0.0, xs[0], u))
+            k = n['k']
+            xs[0] = m.step_into(k * 1e-3, xs[0], u, 1e-3, (k + 1) * 1e-3, *views)
+            data = state.stamped(r[0] + 1)
             state.finite()
             pub.publish(data)
     else:

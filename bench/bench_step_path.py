@@ -5,15 +5,15 @@ harness observing /diagnostics only) runs with every call on a step's path timed
 node processes: a ``sitecustomize`` on the nodes' PYTHONPATH (a temporary directory, nothing
 in the package) wraps the plant's command callback, its model step (``_advance``), its state
 publication, the controller's state callback, its law (``compute``) and reference, the
-JointState codec's ``decode`` / ``encode`` / ``finite`` and rclpy's ``Publisher.publish``
+JointState codec's ``decode`` / ``encode`` / ``stamped`` / ``finite`` and rclpy's ``Publisher.publish``
 with ``perf_counter_ns``. Each process writes the durations' median and mean (the first 200
 calls, start-up and compilation, left out) when it exits. The same pure calls are then
 timed in a loop in this process (``timeit``, best of 7): the ratio of the two is what the
 node's surroundings (executor, DDS, the other process) cost the same code: cold caches.
 
 ``critical_path_us`` estimates what a lockstep round trip waits for beyond the two
-``publish`` calls: the plant's callback up to its ``publish`` (decode, checks, the step, the
-state's encode) and the controller's callback up to its ``publish`` (decode, law, encode;
+``publish`` calls: the plant's callback up to its ``publish`` (decode, checks, the step with
+the state's arrays written into the message template, the state's bytes: ``stamped``) and the controller's callback up to its ``publish`` (decode, law, encode;
 the next state's reference is sampled after the ``publish``); the bare ping-pong of
 ``bench_graph.py`` does a decode and an encode on each side. Each run is paired with a run of that bare ping-pong just before it: with its round
 trip T, ``ratio_bound_compiled_work_only`` = T / (T + the model's step and the law inside the
@@ -98,7 +98,7 @@ if _out and ('plant' in _who or 'controller' in _who):
     import rclpy.publisher
     _wrap(rclpy.publisher.Publisher, 'publish')
     import admt_ros.ros.msgs as _m
-    for _n in ('decode', 'encode', 'finite'):
+    for _n in ('decode', 'encode', 'stamped', 'finite'):
         _wrap(_m.JointStateCodec, _n)
     import importlib, inspect
     from admt_ros.core import interfaces as _i
@@ -115,7 +115,7 @@ if _out and ('plant' in _who or 'controller' in _who):
             _mm = importlib.import_module(f'admt_ros.models.{_mod}')
             for _o in list(vars(_mm).values()):
                 if inspect.isclass(_o) and issubclass(_o, _i.PlantModel) and _o.__module__ == _mm.__name__:
-                    for _n in ('step', 'outputs', 'joint_efforts', 'markers'):
+                    for _n in ('step', 'step_into', 'outputs', 'joint_efforts', 'markers'):
                         _wrap(_o, _n, f'model.{_n}')
         if os.environ.get('ADMT_STEP_PATH_LATE'):
             import gc
@@ -248,10 +248,11 @@ def warm(scenario: str) -> dict:
     eff = p.joint_efforts(0.0, x, u)
     js = JointStateCodec(names, '', (len(q), len(qd), len(eff)))
     data = bytes(js.encode(1_000_000, q, qd, eff))
-    p.step(0.0, x.copy(), u, s.dt)
+    views = js.views
+    p.step_into(0.0, x.copy(), u, s.dt, s.dt, *views)
     ref = r(s.dt)
     calls = {
-        'model.step': lambda: p.step(0.0, x, u, s.dt),
+        'model.step_into': lambda: p.step_into(0.0, x, u, s.dt, s.dt, *views),
         'law.compute': lambda: c.compute(s.dt, q, qd, ref),
         'reference': lambda: r(s.dt),
         'JointStateCodec.decode': lambda: js.decode(data),
@@ -273,14 +274,16 @@ def critical_path(nodes: dict) -> dict:
         return d.get(k, {}).get('median_us', 0.0)
     # the plant's callback: everything but the state's publish and what follows it (outputs,
     # markers, /clock: not subscribed in this run)
+    # (the state's message: the step wrote its arrays into the template, ``stamped`` makes the bytes)
+    state_enc = med(pl, 'JointStateCodec.stamped')
     plant = med(pl, 'PlantNode._on_command') - med(pl, 'PlantNode._publish_state') + \
-        med(pl, 'JointStateCodec.encode') + med(pl, 'JointStateCodec.finite')
+        state_enc + med(pl, 'JointStateCodec.finite')
     # the controller's: everything but its publish and the next state's reference, sampled after
     # the publish (a lockstep state always comes at the time it was sampled for)
     ctrl = med(co, 'ControllerNode._on_state') - med(co, 'Publisher.publish') - med(co, 'reference')
     pong = med(co, 'JointStateCodec.decode') + med(co, 'JointStateCodec.encode')
     return {'plant_us': plant, 'controller_us': ctrl, 'bare_pong_equivalent_us': pong,
-            'beyond_bare_us': plant + ctrl - pong - med(pl, 'JointStateCodec.encode'),
+            'beyond_bare_us': plant + ctrl - pong - state_enc,
             'compiled_work_us': med(pl, 'PlantNode._advance') + med(co, 'law.compute')}
 
 
@@ -334,7 +337,7 @@ def main() -> int:
               **{f'controller:{k}': v['median_us'] for k, v in best['nodes'].get('controller', {}).items()}}
     # the same call inside the node against the warm loop (the model's step inside: _advance, with
     # its few lines of Python around the kernel)
-    pairs = {'model.step': 'plant:PlantNode._advance', 'law.compute': 'controller:law.compute',
+    pairs = {'model.step_into': 'plant:PlantNode._advance', 'law.compute': 'controller:law.compute',
              'JointStateCodec.decode': 'plant:JointStateCodec.decode',
              'JointStateCodec.encode': 'plant:JointStateCodec.encode',
              'JointStateCodec.finite': 'plant:JointStateCodec.finite'}

@@ -119,3 +119,19 @@ def test_marker_array_cdr_skips_non_finite_markers_and_encodes_empty():
     assert data == enc(ref)
     empty, drawn = msgs.marker_array_cdr([], 5)
     assert empty == enc(msgs.marker_array([], 5)) and not drawn
+
+
+def test_views_are_aligned_float64_and_stamped_sends_what_they_hold():
+    """A compiled step writes the state's arrays into the template (Plant.step_into): the
+    views are aligned, writable float64 vectors, and ``stamped`` gives the bytes ``encode``
+    gives for the same arrays."""
+    names = [f'j{i}' for i in range(5)]
+    a = msgs.JointStateCodec(names, '', (5, 5, 5))
+    b = msgs.JointStateCodec(names, '', (5, 5, 5))
+    arrs = [np.arange(5) * 0.25 + i for i in range(3)]
+    for v, arr in zip(a.views, arrs):
+        assert v.dtype == np.float64 and v.flags.aligned and v.flags.writeable and v.flags.c_contiguous
+        v[:] = arr
+    assert a.stamped(2_000_000_007) == b.encode(2_000_000_007, *arrs)
+    m = deserialize_message(a.stamped(3), JointState)
+    assert [list(m.position), list(m.velocity), list(m.effort)] == [list(x) for x in arrs]

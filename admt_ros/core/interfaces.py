@@ -185,6 +185,22 @@ class PlantModel(Configurable):
             return out
         return np.zeros(0)
 
+    def step_into(self, t: float, x: np.ndarray, u: np.ndarray, dt: float, t_next: float,
+                  pos: np.ndarray, vel: np.ndarray, eff: np.ndarray) -> np.ndarray:
+        """:meth:`step`, with the new state's joint_states arrays written into ``pos``, ``vel``
+        and ``eff`` (:meth:`measure`, and :meth:`joint_efforts` at ``t_next`` with u; an empty
+        ``eff`` is left alone). The plant node passes the arrays of its message template, so
+        the step and the message are one call where a plant does both in one compiled kernel
+        (the continuum arm); this default composes the three. Returns the new state; raises
+        what :meth:`step` raises."""
+        xn = self.step(t, x, u, dt)
+        q, qd = self.measure(xn)
+        pos[:] = q
+        vel[:] = qd
+        if eff.size:
+            eff[:] = self.joint_efforts(t_next, xn, u)
+        return xn
+
     def outputs(self, t: float, x: np.ndarray) -> Mapping[str, Output]:
         """Task-space outputs, each published on ``<namespace>/<name>``."""
         return {}

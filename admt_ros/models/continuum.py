@@ -56,6 +56,12 @@ TABLE1 = dict(  # the paper's Table 1 (4 modules, 8 DOF)
 )
 
 
+def _vector(a, n) -> bool:
+    """A writable C-contiguous float64 vector of length n (what a compiled kernel may write into)."""
+    return (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == (n,) and a.flags.c_contiguous
+            and a.flags.writeable)
+
+
 class ContinuumArm(PlantModel):
     """Lumped planar continuum arm (paper: 4 modules, 8 DOF, Table 1)."""
 
@@ -105,6 +111,7 @@ class ContinuumArm(PlantModel):
         self._ton, self._toff = float(p['disturbance_start']), float(p['disturbance_end'])
         self._hmax = float(p['max_substep'])
         self._integrator = p['integrator']
+        self._into_ok = None                # step_into: the arrays its kernel was last allowed to write
         self.joint_names = tuple(f's{i + 1}' for i in range(n)) + tuple(f'theta{i + 1}' for i in range(n))
         self.input_names = tuple(f'F_s{i + 1}' for i in range(n)) + tuple(f'F_theta{i + 1}' for i in range(n))
 
@@ -114,6 +121,25 @@ class ContinuumArm(PlantModel):
 
     def step(self, t, x, u, dt):
         x_new, ok = self.advance(t, x, u, dt)[:2]
+        if not ok:
+            raise ModelError('continuum state became non-finite or the mass matrix lost positive definiteness')
+        return x_new
+
+    def step_into(self, t, x, u, dt, t_next, pos, vel, eff):
+        """:meth:`step` and the joint_states arrays in one compiled call
+        (``K.rosenbrock_advance_into``; the efforts are the inputs, one per joint): the plant
+        node's step path. The interface's composition where the integrator is rk4 or the arrays
+        are not the float64 vectors of length 2n it writes."""
+        ok = self._into_ok                  # the arrays last checked (the node passes the same three)
+        if not (ok is not None and pos is ok[0] and vel is ok[1] and eff is ok[2]):
+            N = 2 * self.n
+            if self._integrator != 'rosenbrock' or not (_vector(pos, N) and _vector(vel, N) and _vector(eff, N)):
+                return super().step_into(t, x, u, dt, t_next, pos, vel, eff)
+            self._into_ok = (pos, vel, eff)
+        m, I, k1, s0, k2, c1, c2 = self._arr
+        x_new, ok = K.rosenbrock_advance_into(float(t), np.asarray(x, float), np.asarray(u, float), float(dt),
+                                              self._hmax, self._dist, self._ton, self._toff, m, I, k1, s0, k2, c1,
+                                              c2, self._g, self._damp, *K.ROS34PW2_T, pos, vel, eff)
         if not ok:
             raise ModelError('continuum state became non-finite or the mass matrix lost positive definiteness')
         return x_new

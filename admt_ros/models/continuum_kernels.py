@@ -533,6 +533,23 @@ def rosenbrock_advance(t, x, u, dt, hmax, dist, t_on, t_off, mass, inertia, k1, 
                                   damping_on, ra, rc, rm, ralpha, gamma, _ros_work(x.shape[0] // 2, rm.shape[0]))
 
 
+@njit(cache=True)
+def rosenbrock_advance_into(t, x, u, dt, hmax, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2, g,
+                            damping_on, ra, rc, rm, ralpha, gamma, pos, vel, eff):
+    """:func:`rosenbrock_advance`, then the new state's joint_states arrays written into pos
+    (q), vel (q') and eff (u: every input acts on its joint), each of length 2n. Returns (x, ok);
+    nothing is written where not ok."""
+    xn, ok, steps = rosenbrock_advance(t, x, u, dt, hmax, dist, t_on, t_off, mass, inertia, k1, s0, k2, c1, c2,
+                                       g, damping_on, ra, rc, rm, ralpha, gamma)
+    if ok:
+        N = pos.shape[0]
+        for i in range(N):
+            pos[i] = xn[i]
+            vel[i] = xn[N + i]
+            eff[i] = u[i]
+    return xn, ok
+
+
 RK4_HALF_DISK = 2.6155   # RK4 is stable on {|z| <= 2.6155, Re z <= 0} (2.7853 on the real axis)
 RK4_SAFETY = 0.9
 

@@ -135,19 +135,36 @@ class JointStateCodec:
         if at < self.size:
             fixed.append((at, self.size))
         self._fixed = [(s, e, bytes(b[s:e])) for s, e in fixed]
-        self._buf = b
-        self._views = [np.frombuffer(b, dtype='<f8', count=n, offset=o) for n, o in zip(self.lengths, self.offsets)]
+        # the template in a numpy buffer placed so that its doubles (at 4 mod 8 from the message's
+        # start) sit on 8-byte boundaries: ``views`` are then ordinary aligned float64 arrays a
+        # compiled step can write into (Plant.step_into)
+        raw = np.zeros(len(b) + 8, np.uint8)
+        off = (4 - raw.ctypes.data) % 8
+        buf = raw[off:off + len(b)]
+        buf[:] = np.frombuffer(bytes(b), np.uint8)
+        self._buf = buf
+        self._views = [buf[o:o + 8 * n].view('<f8') for n, o in zip(self.lengths, self.offsets)]
         self._slices = [slice((o - 4) // 8, (o - 4) // 8 + n) for n, o in zip(self.lengths, self.offsets)]
+
+    @property
+    def views(self):
+        """(position, velocity, effort): writable float64 views of the template's arrays; what
+        is written there goes out with the next :meth:`stamped`."""
+        return tuple(self._views)
 
     def encode(self, t_ns: int, *arrays) -> bytes:
         """CDR bytes of the message stamped t_ns with arrays (position, velocity, effort)."""
-        buf = self._buf
-        sec, nsec = ns_to_stamp(int(t_ns))
-        struct.pack_into('<iI', buf, 4, sec, nsec)
         for view, a in zip(self._views, arrays):
             if view.size:
                 view[:] = a
-        return bytes(buf)
+        return self.stamped(t_ns)
+
+    def stamped(self, t_ns: int) -> bytes:
+        """CDR bytes of the message stamped t_ns with the arrays as they are in :attr:`views`."""
+        buf = self._buf
+        sec, nsec = ns_to_stamp(int(t_ns))
+        struct.pack_into('<iI', buf, 4, sec, nsec)
+        return buf.tobytes()
 
     def finite(self) -> bool:
         """Every double of the last ``encode`` is finite."""

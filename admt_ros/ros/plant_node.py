@@ -104,8 +104,13 @@ class PlantNode(CallerLogging, Node):
 
         self.x0 = np.array(m.initial_state(), float)
         self.x = self.x0.copy()
+        q0, qd0 = m.measure(self.x)
+        e0 = m.joint_efforts(0.0, self.x, np.zeros(nu))
+        self.js_codec = msgs.JointStateCodec(m.joint_names, '', (len(q0), len(qd0), len(e0)))
+        self._js_views = self.js_codec.views
+        self._js_of = None                  # the state whose arrays step_into wrote into the template
         try:    # warm up (compiled kernels load on first call); the results are discarded
-            m.step(0.0, self.x0.copy(), np.zeros(len(m.input_names)), self.dt)
+            m.step_into(0.0, self.x0.copy(), np.zeros(nu), self.dt, self.dt, *self._js_views)
             m.outputs(0.0, self.x0)
             m.markers(0.0, self.x0)
             m.diagnostics(0.0, self.x0)
@@ -151,9 +156,6 @@ class PlantNode(CallerLogging, Node):
 
         qos = msgs.QOS
         self.pub_js = self.create_publisher(JointState, 'joint_states', qos)
-        q0, qd0 = m.measure(self.x)
-        e0 = m.joint_efforts(0.0, self.x, self.u)
-        self.js_codec = msgs.JointStateCodec(m.joint_names, '', (len(q0), len(qd0), len(e0)))
         self.out_pubs = {}
         for oname, o in m.outputs(0.0, self.x).items():
             self.out_pubs[oname] = (self.create_publisher(msgs.OUTPUT_TYPES[o.kind], oname, qos), msgs.OutputFiller(o))
@@ -472,9 +474,12 @@ class PlantNode(CallerLogging, Node):
         k = self.stepper.k
         t_ns = k * self.dt_ns
         t = t_ns * 1e-9
-        q, qd = m.measure(self.x)
-        eff = m.joint_efforts(t, self.x, self.u_applied)
-        data = self.js_codec.encode(t_ns, q, qd, eff)
+        if self._js_of is self.x:          # the step wrote this state's arrays (_advance: step_into)
+            data = self.js_codec.stamped(t_ns)
+        else:                              # t = 0, after a reset
+            q, qd = m.measure(self.x)
+            eff = m.joint_efforts(t, self.x, self.u_applied)
+            data = self.js_codec.encode(t_ns, q, qd, eff)
         if not self.js_codec.finite():
             return self._fail(f't={t:.6f}s: non-finite state; stopped (nothing published)')
         tap = self._tap                    # record.dir: every message below also goes to our bag
@@ -668,9 +673,11 @@ class PlantNode(CallerLogging, Node):
     # ------------------------------------------------------------------ stepping
     def _advance(self, u) -> bool:
         """The stepper's step: the model from t_k over one period with u (False: failed, stopped)."""
-        t = self.t_ns * 1e-9
-        try:
-            self.x = self.model.step(t, self.x, u, self.dt)
+        t_ns = self.t_ns
+        t = t_ns * 1e-9
+        try:        # the step, and the new state's joint_states arrays written into the message template
+            self.x = self._js_of = self.model.step_into(t, self.x, u, self.dt, (t_ns + self.dt_ns) * 1e-9,
+                                                        *self._js_views)
         except ModelError as exc:
             self._fail(f't={t:.6f}s: {exc}')
             return False
