@@ -167,7 +167,7 @@ class JointStateCodec:
         return buf.tobytes()
 
     def finite(self) -> bool:
-        """Every double of the last ``encode`` is finite."""
+        """Every double in the template is finite (what the last ``encode`` or ``stamped`` sent)."""
         for v in self._views:
             if v.size and not finite_vector(v):
                 return False
