@@ -177,13 +177,22 @@ def test_resets_beside_a_stray_are_not_taken_for_impersonation(ros_domain, mode)
             assert g.call(step, Trigger.Request()).success
             assert g.until(lambda: bool(plant._others))          # the stray is listed: the watch is armed
             assert g.call(pause, SetBool.Request(data=False)).success
-            assert g.until(lambda: plant.k > 100)
+            futs = []
+
+            def status():           # what a hang left behind (the until below gave up after 120 s)
+                st = plant.stepper
+                return (f'k={plant.k} state={plant.state} finished={plant.finished} error={plant.error!r} '
+                        f'rt_active={st.rt_active} rt_waiting={st.rt_waiting} rt_commanded={st.rt_commanded} '
+                        f'cmd_t_ns={st.cmd_t_ns} step_timer={plant._step_timer is not None} '
+                        f'resets_answered={[f.done() for f in futs]} counts={dict(plant.counts)} '
+                        f'ctrl={dict(ctrl.counts)}')
+            assert g.until(lambda: plant.k > 100), status()
             for back_to_back in (1, 2, 1):
                 futs = [reset.call_async(Trigger.Request()) for _ in range(back_to_back)]
-                assert g.until(lambda: all(f.done() for f in futs))
+                assert g.until(lambda: all(f.done() for f in futs)), status()
                 assert all(f.result().success for f in futs), [f.result().message for f in futs]
-                assert g.until(lambda: plant.k > 100 or plant.finished)
-            assert g.until(lambda: plant.finished)
+                assert g.until(lambda: plant.k > 100 or plant.finished), status()
+            assert g.until(lambda: plant.finished), status()
         assert plant.error is None and plant.exit_code == 0
         assert plant.counts['resets'] == 4 and ctrl.counts['law_resets'] >= 3
         assert plant.counts['unattributable_commands'] == 0
