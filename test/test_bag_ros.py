@@ -498,13 +498,17 @@ def test_player_clock_offset_loop(recorded, ros_domain):
         while len(js) < 2 * len(expect) + 3 and time.monotonic() < end:
             ex.spin_once(timeout_sec=0.02)
         player.close()
+        published = player.published
         ex.shutdown()
     finally:
         rclpy.shutdown(context=ctx)
     stamps = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in js]
     n = len(expect)
     assert 0 < n < len(res.messages['/continuum/joint_states'])           # the offset skipped some
-    assert stamps[:n] == expect and stamps[n:2 * n] == expect               # looped
+    # (it failed once in a full suite run: one state missing from the first pass, at index 33)
+    why = (f'{n} expected a pass, {len(stamps)} received, the player published {published}; first pass: '
+           f'missing {sorted(set(expect) - set(stamps[:n]))[:5]}, not expected {sorted(set(stamps[:n]) - set(expect))[:5]}')
+    assert stamps[:n] == expect and stamps[n:2 * n] == expect, why          # looped
     # /clock comes from the player (recorded /clock dropped): the state's sim time
     clock_ns = [c.clock.sec * 1_000_000_000 + c.clock.nanosec for c in clk]
     assert clock_ns[:n] == expect
