@@ -533,8 +533,15 @@ def test_a_node_impersonating_the_controller_is_refused(ros_domain, tmp_path, ca
     line = [ln for ln in err.splitlines() if ln.startswith('admt-ros run: error: ')]
     assert len(line) == 1, err[-2000:]
     assert line[0].startswith('admt-ros run: error: impersonated controller: ')
-    assert f'/imposter (GID {m.gid})' in line[0] and '/continuum/smbsc_controller (GID ' in line[0]
-    assert '1 effort_command(s) under the name of the bound controller' in line[0]
+    # the impersonator by its GID, and by name where the graph has its node's name by then (at
+    # t = 0.001 s it may not: an endpoint is listed before its node's discovery info arrives;
+    # that made this test fail once, 2026-12-24). The summary, later, names it.
+    named = f'/imposter (GID {m.gid})' in line[0]
+    unnamed = f'a node the graph does not name yet (GID {m.gid})' in line[0]
+    assert (named or unnamed) and '/continuum/smbsc_controller (GID ' in line[0], \
+        f'mimic GID {m.gid}; the line: {line[0]}'
+    assert '_NODE_NAME_UNKNOWN_' not in line[0], line[0]
+    assert '1 effort_command(s) under the name of the bound controller' in line[0], line[0]
     plant_err = [ln for ln in err.splitlines() if '[ERROR]' in ln and 'impersonated controller' in ln]
     assert len(plant_err) == 1                       # the plant's own ERROR line, once
     assert summary['plant_error'].startswith('impersonated controller:')

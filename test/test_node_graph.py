@@ -12,6 +12,7 @@ rclpy = pytest.importorskip('rclpy')
 
 from admt_ros.core import scenario as scn  # noqa: E402
 from admt_ros.harness import _params_list, graph_spec, node_command  # noqa: E402
+from admt_ros.ros.stepping import IMPERSONATED_EXIT  # noqa: E402
 
 DT = 1e-3
 
@@ -622,5 +623,28 @@ def test_controller_samples_the_next_reference_ahead(ros_domain):
         eff = [[(m.header.stamp.nanosec, list(m.effort)) for m in (deserialize_message(b, JointState) for b in out)]
                for out in sent]
         assert eff[0] == eff[1]                              # exactly: the same sample, not a close one
+    finally:
+        g.close()
+
+
+@pytest.mark.parametrize('seen_before', [None, '/continuum/imposter'])
+def test_an_impersonator_the_graph_does_not_name_yet_is_named_by_gid(ros_domain, seen_before):
+    """The graph lists an endpoint before its node's name (rmw: _NODE_NAME_UNKNOWN_ until the
+    node's discovery info arrives); an impersonator caught at the first state may be only that.
+    The plant's ERROR line then names it by GID and says the graph has no name for it yet, or
+    uses the name its publisher watch saw before; never the placeholder."""
+    g = Graph(ros_domain)
+    try:
+        s, plant, ctrl = _fl_graph(g, 5.0)
+        assert g.until(lambda: plant.bound is not None and plant.k > 3)
+        gid = '01.0f.00.00.00.00.00.00.00.00.00.00.00.00.14.03'
+        if seen_before:
+            plant._others[gid] = seen_before
+        plant._list_others = lambda: {gid: '/_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_'}
+        plant._others.setdefault(gid, '/_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_')
+        assert plant._unattributable(plant.t_ns) is True
+        assert plant.exit_code == IMPERSONATED_EXIT and plant.error.startswith('impersonated controller: ')
+        want = f'{seen_before} (GID {gid})' if seen_before else f'a node the graph does not name yet (GID {gid})'
+        assert want in plant.error and '_NODE_NAME_UNKNOWN_' not in plant.error, plant.error
     finally:
         g.close()

@@ -796,7 +796,14 @@ class PlantNode(CallerLogging, Node):
                                           'a state it answered before, or an older one, and no other publisher is '
                                           f"on the topic ({c['unattributable_commands']} so far)")
             return False
-        who = ', '.join(f'{f} (GID {g})' for g, f in sorted(others.items(), key=lambda gf: (gf[1], gf[0])))
+        # the graph lists an endpoint before it has its node's name (_NODE_NAME_UNKNOWN_ until the
+        # node's discovery info comes): the name seen before, if any, else said so with the GID
+        for g, f in others.items():
+            if '_NODE_NAME_UNKNOWN_' in f and '_NODE_NAME_UNKNOWN_' not in self._others.get(g, '_NODE_NAME_UNKNOWN_'):
+                others[g] = self._others[g]
+        who = ', '.join(f'{f} (GID {g})' if '_NODE_NAME_UNKNOWN_' not in f else
+                        f'a node the graph does not name yet (GID {g})'
+                        for g, f in sorted(others.items(), key=lambda gf: (gf[1], gf[0])))
         if unnamed > 0:
             who = ', '.join(filter(None, [who, f'{unnamed} publisher(s) the graph does not list yet']))
         mine = ', '.join(sorted(self._bound_gids)) or 'unknown'
