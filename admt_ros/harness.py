@@ -613,7 +613,7 @@ class _Run:
         with contextlib.suppress(Exception):
             for i in self.node.get_publishers_info_by_topic(f'{spec.ns}/effort_command'):
                 fqn = graph_mod.endpoint_fqn(i)
-                if fqn != spec.controller.fqn and '_NODE_NAME_UNKNOWN_' not in fqn:
+                if fqn != spec.controller.fqn and graph_mod.node_named(fqn):
                     self.stray_publishers.add(fqn)
 
     def _precheck(self, since=None):

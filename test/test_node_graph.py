@@ -640,7 +640,11 @@ def test_an_impersonator_the_graph_does_not_name_yet_is_named_by_gid(ros_domain,
         gid = '01.0f.00.00.00.00.00.00.00.00.00.00.00.00.14.03'
         if seen_before:
             plant._others[gid] = seen_before
-        plant._list_others = lambda: {gid: '/_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_'}
+        # the graph as rmw gives it before the node's discovery info: its endpoint, no name
+        from types import SimpleNamespace
+        unnamed = SimpleNamespace(node_name='_NODE_NAME_UNKNOWN_', node_namespace='_NODE_NAMESPACE_UNKNOWN_',
+                                  endpoint_gid=bytes.fromhex(gid.replace('.', '')))
+        plant.get_publishers_info_by_topic = lambda topic: [unnamed]
         plant._others.setdefault(gid, '/_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_')
         assert plant._unattributable(plant.t_ns) is True
         assert plant.exit_code == IMPERSONATED_EXIT and plant.error.startswith('impersonated controller: ')

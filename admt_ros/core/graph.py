@@ -132,6 +132,15 @@ def endpoint_fqn(info) -> str:
     return f'{info.node_namespace.rstrip("/")}/{info.node_name}'
 
 
+#: the node name rmw gives an endpoint listed before its node's discovery info has come
+UNKNOWN_NODE_NAME = '_NODE_NAME_UNKNOWN_'
+
+
+def node_named(fqn: str) -> bool:
+    """Whether an :func:`endpoint_fqn` is a node's name, not rmw's placeholder for one not known yet."""
+    return UNKNOWN_NODE_NAME not in fqn
+
+
 #: set by the harness for the node processes it spawns (ros/node_util.start_gate): a node imports
 #: its modules and loads its kernels, then waits for ``go`` on stdin before it joins the graph
 START_GATE_ENV = 'ADMT_ROS_START_GATE'

@@ -111,6 +111,8 @@ class ContinuumArm(PlantModel):
         self._ton, self._toff = float(p['disturbance_start']), float(p['disturbance_end'])
         self._hmax = float(p['max_substep'])
         self._integrator = p['integrator']
+        # the kernels' model arguments after (t, x, u, dt, hmax), built once: advance and step_into
+        self._kargs = (self._dist, self._ton, self._toff, *self._arr, self._g, self._damp)
         self._into_ok = None                # step_into: the arrays its kernel was last allowed to write
         self.joint_names = tuple(f's{i + 1}' for i in range(n)) + tuple(f'theta{i + 1}' for i in range(n))
         self.input_names = tuple(f'F_s{i + 1}' for i in range(n)) + tuple(f'F_theta{i + 1}' for i in range(n))
@@ -136,18 +138,15 @@ class ContinuumArm(PlantModel):
             if self._integrator != 'rosenbrock' or not (_vector(pos, N) and _vector(vel, N) and _vector(eff, N)):
                 return super().step_into(t, x, u, dt, t_next, pos, vel, eff)
             self._into_ok = (pos, vel, eff)
-        m, I, k1, s0, k2, c1, c2 = self._arr
         x_new, ok = K.rosenbrock_advance_into(float(t), np.asarray(x, float), np.asarray(u, float), float(dt),
-                                              self._hmax, self._dist, self._ton, self._toff, m, I, k1, s0, k2, c1,
-                                              c2, self._g, self._damp, *K.ROS34PW2_T, pos, vel, eff)
+                                              self._hmax, *self._kargs, *K.ROS34PW2_T, pos, vel, eff)
         if not ok:
             raise ModelError('continuum state became non-finite or the mass matrix lost positive definiteness')
         return x_new
 
     def advance(self, t, x, u, dt):
         """(x(t + dt), ok, sub-steps taken) with u held; no exception."""
-        m, I, k1, s0, k2, c1, c2 = self._arr
-        args = (self._dist, self._ton, self._toff, m, I, k1, s0, k2, c1, c2, self._g, self._damp)
+        args = self._kargs
         x = np.asarray(x, float)
         u = np.asarray(u, float)
         if self._integrator == 'rk4':

@@ -43,7 +43,7 @@ from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import MarkerArray
 
 from ..core import registry
-from ..core.graph import endpoint_fqn
+from ..core.graph import endpoint_fqn, node_named
 from ..core.interfaces import ModelError
 from ..core.node_params import PLANT_NODE_PARAMS, PLANT_RUNTIME
 from ..core.params import ParameterError, coerce, validate
@@ -796,13 +796,7 @@ class PlantNode(CallerLogging, Node):
                                           'a state it answered before, or an older one, and no other publisher is '
                                           f"on the topic ({c['unattributable_commands']} so far)")
             return False
-        # the graph lists an endpoint before it has its node's name (_NODE_NAME_UNKNOWN_ until the
-        # node's discovery info comes): the name seen before, if any, else said so with the GID
-        for g, f in others.items():
-            if '_NODE_NAME_UNKNOWN_' in f and '_NODE_NAME_UNKNOWN_' not in self._others.get(g, '_NODE_NAME_UNKNOWN_'):
-                others[g] = self._others[g]
-        who = ', '.join(f'{f} (GID {g})' if '_NODE_NAME_UNKNOWN_' not in f else
-                        f'a node the graph does not name yet (GID {g})'
+        who = ', '.join(f'{f} (GID {g})' if node_named(f) else f'a node the graph does not name yet (GID {g})'
                         for g, f in sorted(others.items(), key=lambda gf: (gf[1], gf[0])))
         if unnamed > 0:
             who = ', '.join(filter(None, [who, f'{unnamed} publisher(s) the graph does not list yet']))
@@ -816,12 +810,15 @@ class PlantNode(CallerLogging, Node):
         return True
 
     def _list_others(self) -> dict:
-        """The command topic's publishers now on the graph whose GID is not the bound controller's."""
+        """The command topic's publishers now on the graph whose GID is not the bound controller's,
+        GID -> node. The graph lists an endpoint before its node's name (rmw's placeholder until
+        the node's discovery info comes): such a one keeps the name seen for it before, if any."""
         out = {}
         for i in self.get_publishers_info_by_topic(self.sub_cmd.topic_name):
             g = gid_hex(i.endpoint_gid)
             if g not in self._bound_gids:
-                out[g] = endpoint_fqn(i)
+                f = endpoint_fqn(i)
+                out[g] = f if node_named(f) else self._others.get(g, f)
         return out
 
     def _watch_publishers(self):
@@ -829,7 +826,7 @@ class PlantNode(CallerLogging, Node):
         controller's) once in a WARN line and a /diagnostics WARN, by node name and GID."""
         now = time.monotonic()
         for g, f in self._list_others().items():
-            known = '_NODE_NAME_UNKNOWN_' not in f
+            known = node_named(f)
             if known or g not in self._others:
                 self._others[g] = f
             first = self._others_seen.setdefault(g, now)
