@@ -5,6 +5,11 @@ PY ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+# Python writes its bytecode caches (__pycache__/, git-ignored) as usual: the suite starts some 200
+# Python processes (nodes, launches, ros2 verbs), and with PYTHONDONTWRITEBYTECODE set (as some
+# shells and containers do) each one compiled the package's modules again, and every pytest worker
+# rewrote every test file's asserts again (about 0.15 s and 3 s of CPU: some 40 s of the suite's)
+unexport PYTHONDONTWRITEBYTECODE
 export MPLBACKEND ?= Agg
 
 .PHONY: setup ros2-tools demo test bench clean node-deps
@@ -47,10 +52,12 @@ node-deps:
 # module fixtures and recorded bags, stay on one worker; every graph test holds its own ROS domain
 # from the lock-file pool, so graphs never meet). Most of a serial run waits (discovery, nodes
 # starting, subprocesses), so 4 workers on 2 cores overlap the waits. The numba kernels are compiled
-# once before (admt-ros warmup), not once per worker. TEST_WORKERS=0: one process, as before.
+# once before (admt-ros warmup, and test/warm_kernels.py for those only tests call), not in the
+# workers. TEST_WORKERS=0: one process, as before.
 TEST_WORKERS ?= 4
 test: setup ros2-tools node-deps
 	$(BIN)/admt-ros warmup
+	$(BIN)/python test/warm_kernels.py
 	$(BIN)/python -m pytest -q $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile) test
 
 bench: setup node-deps
