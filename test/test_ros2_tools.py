@@ -58,14 +58,20 @@ def test_launch_every_plant_kind_equals_admt_ros_run(ros2_ws, tmp_path, names):
     launch_ros and rcl); the launch machinery, the node start-up and the lockstep loop are the
     same code for every scenario of a kind. A launched graph costs about 5 s of CPU to start (four
     Python processes), so 18 launches and 18 runs would cost 2-3 minutes on 2 cores; these 4
-    launches and 4 runs (in process: one Python process each, the same nodes) start at once, each
-    on its own domain, and cost about 26 s of CPU. 20 steps (0.02 s) are enough: a difference in
-    the parameters or the wiring shows from the first command on.
+    launches start at once, each on its own domain, and the 4 runs (in process: the same nodes, in
+    this test's own process, as `admt_ros.cli.main` runs them) go on meanwhile. 20 steps (0.02 s)
+    are enough: a difference in the parameters or the wiring shows from the first command on. The
+    continuum's launch is the guide's first one (0.5 s), with a recording added: it runs to its
+    end and exits 0.
     """
+    from admt_ros.cli import main
     doc_prr3 = guide(f'{LAUNCH} scenario:=prr3_rehab_fuzzy')        # ... duration:=0.2 record:=out/bag_prr3
     m = re.fullmatch(rf'{LAUNCH} scenario:=prr3_rehab_fuzzy duration:=([\d.]+) record:=(\S+)', doc_prr3)
     assert m, doc_prr3
-    runs, first = [], None
+    doc_first = guide(f'{LAUNCH} scenario:=continuum_circle_smbsc duration:=')     # ... duration:=0.5
+    m_first = re.fullmatch(rf'{LAUNCH} scenario:=continuum_circle_smbsc duration:=([\d.]+)', doc_first)
+    assert m_first, doc_first
+    runs = []
     with contextlib.ExitStack() as stack:
         for name in names:
             da = stack.enter_context(ros_domain())
@@ -73,27 +79,26 @@ def test_launch_every_plant_kind_equals_admt_ros_run(ros2_ws, tmp_path, names):
             cmd = f'{LAUNCH} scenario:={name} duration:={dur} record:={a}'
             if name == 'prr3_rehab_fuzzy':
                 cmd, dur, a = doc_prr3, m.group(1), ros2_ws.root / m.group(2)
-            b = tmp_path / f'{name}_run'
+            elif name == 'continuum_circle_smbsc':
+                cmd, dur = f'{doc_first} record:={a}', m_first.group(1)
             pa = ros2_ws.start(cmd, da, tmp_path / f'{name}_l.log')
-            pb = ros2_ws.start(f'admt-ros run {name} --duration {dur} --mode inprocess --record {b}', None,
-                               tmp_path / f'{name}_r.log')
-            runs.append((name, dur, a, b, pa, pb))
-        # the guide's first launch (no recording): it runs to its end and exits 0
-        first = ros2_ws.start(guide(f'{LAUNCH} scenario:=continuum_circle_smbsc duration:='), stack.enter_context(
-            ros_domain()), tmp_path / 'first.log')
+            # the run's domain, held here: the pool's lock files are this process's, so a domain
+            # drawn by the run itself could be one this test holds for a launch
+            runs.append((name, dur, a, tmp_path / f'{name}_run', pa, stack.enter_context(ros_domain())))
         try:
-            for name, dur, a, b, pa, pb in runs:
+            for name, dur, a, b, pa, db in runs:        # meanwhile, in this process
+                assert main(['run', name, '--duration', dur, '--mode', 'inprocess', '--record', str(b),
+                             '--domain-id', str(db)]) == 0, name
+            for name, dur, a, b, pa, db in runs:
                 assert pa.wait(120) == 0, pa.text()[-3000:]
-                assert pb.wait(120) == 0, pb.text()[-3000:]
-            assert first.wait(120) == 0, first.text()[-3000:]
         finally:
             for r in runs:
                 r[4].stop()
-                r[5].stop()
-            first.stop()
-    assert re.search(r'\[continuum_plant-2\] .*finished: 500 steps to t = 0\.5 s', first.text()), first.text()[-2000:]
+    if 'continuum_circle_smbsc' in names:
+        text = runs[names.index('continuum_circle_smbsc')][4].text()
+        assert re.search(r'\[continuum_plant-\d+\] .*finished: 500 steps to t = 0\.5 s', text), text[-2000:]
     from admt_ros.harness import decode_raw
-    for name, dur, a, b, pa, pb in runs:
+    for name, dur, a, b, pa, db in runs:
         g = graph.build(scn.load(name), observers=None)
         data = [t for t in g.topics if t != '/diagnostics']
         ma, mb = (decode_raw(g, {t: v for t, v in bag_messages(x).items() if t in data}) for x in (a, b))
@@ -337,17 +342,23 @@ def test_topic_tools_ctrl_c_and_a_dying_node_on_two_launches(ros2_ws, tmp_path):
             la.wait_for(r'started at t = 0 with controller', 120)
             pids = launched_pids(la.text())
             assert set(pids) == {'smbsc_controller-1', 'continuum_plant-2'}, pids
-            r = ros2_ws.run(guide('ros2 topic echo --once /continuum/joint_states'), d, timeout=60)
-            assert 'name:' in r.stdout and '- theta4' in r.stdout and 'position:' in r.stdout, r.stdout
-            r = ros2_ws.run(guide('ros2 topic echo --once /diagnostics'), d, timeout=60)
-            assert 'level:' in r.stdout and re.search(r"name: '(smbsc_controller|continuum_plant): ", r.stdout), \
-                r.stdout
+            # the three tools at once (the realtime graph burns a core while they start)
+            echo_js = ros2_ws.start(guide('ros2 topic echo --once /continuum/joint_states'), d, tmp_path / 'js.log')
+            echo_diag = ros2_ws.start(guide('ros2 topic echo --once /diagnostics'), d, tmp_path / 'diag.log')
             hz = ros2_ws.start(guide('ros2 topic hz /continuum/joint_states'), d, tmp_path / 'hz.log')
             try:
+                assert echo_js.wait(60) == 0, echo_js.text()
+                out = echo_js.text()
+                assert 'name:' in out and '- theta4' in out and 'position:' in out, out
+                assert echo_diag.wait(60) == 0, echo_diag.text()
+                out = echo_diag.text()
+                assert 'level:' in out and re.search(r"name: '(smbsc_controller|continuum_plant): ", out), out
                 hz.wait_for(r'average rate: \d+\.\d+', 60)
             finally:
                 hz.sigint()
                 hz.wait(20)
+                echo_js.stop()
+                echo_diag.stop()
             la.sigint()
             assert la.wait(60) in (0, 1), la.text()[-2000:]
             for name, pid in pids.items():
