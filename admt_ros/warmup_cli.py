@@ -9,8 +9,9 @@ loops of ``reproduce``, ``run --compare-batch`` and the sweeps) for every shippe
 the ones named, and says what it compiled; afterwards nodes start in about a second. Without
 scenario names it also compiles the batch kernels of the ``reproduce`` commands and options
 that no shipped scenario selects (the continuum's ``integrator: rk4``, the four-bar's
-compiled run, the train's block runs with and without wheel-rail creep): 6-7 s of CPU a
-user's first ``reproduce`` would otherwise spend.
+compiled run, the train's block runs with and without wheel-rail creep, the 3PRR's forward
+kinematics, the synthesis's path tracker): 20-25 s of CPU a user's first ``reproduce`` or
+``synth`` would otherwise spend.
 ``ros2 run admt_ros admt-ros warmup`` runs it from a colcon install.
 """
 from __future__ import annotations
@@ -60,7 +61,18 @@ def warm_up_batch_options() -> list[str]:
     FourBarPlant(configuration='clearance').run(0.002)        # reproduce fourbar, the sweeps
     TrainPlant().simulate_fast(0.01)                            # reproduce train
     TrainPlant(wheelset_model='creep').simulate_fast(0.01)      # reproduce hunting
-    return ['continuum integrator rk4', 'four-bar batch run', 'train block runs (track-following, creep)']
+    from .models.prr3 import Prr3Robot
+    robot = Prr3Robot()                                         # reproduce prr3: forward kinematics
+    q = robot.inverse_kinematics(0.35, 0.0, 0.2)
+    robot.forward_kinematics(q[9:12], guess=q)
+    from .synthesis import freudenstein as fr
+    from .synthesis import hcm                                  # synth: the path tracker, real and complex
+    system = hcm.FreudensteinSystem(np.radians(fr.PAPER_PSI_DEG[:4]), np.radians(fr.PAPER_PHI_DEG[:4]))
+    aux = hcm.Aux(hcm.parse_aux(hcm.DEFAULT_AUX[4], 4), 4)
+    hcm.continuation(system, aux, np.ones((1, 4)), [1.0], dt=0.25)
+    hcm.continuation(system, aux, np.ones((2, 4)), hcm.fan(2), dt=0.25)
+    return ['continuum integrator rk4', 'four-bar batch run', 'train block runs (track-following, creep)',
+            '3PRR forward kinematics', 'synthesis path tracker']
 
 
 def run(args) -> int:

@@ -152,3 +152,32 @@ def test_five_point_roots_by_independent_grid_search(r5):
     assert abs(fr.wrap_pi(y[3] - s.psi0)) < 1e-8 and abs(fr.wrap_pi(y[4] - s.phi0)) < 1e-8
     # the other minima are not roots: the HCM must not (and does not) report them
     assert all(res > 1e-5 for _, res, _ in mins[1:])
+
+
+@pytest.mark.parametrize('n', [4, 5])
+def test_compiled_tracker_follows_the_numpy_reference(n):
+    """The compiled path tracker (hcm_kernels.track_rows, the default) against the batched numpy
+    one, path for path: the paper's real homotopy (lost, at the same t), the gamma fan (complex,
+    real and diverged ends) and multi-start paths with shifted auxiliary functions, dt = 1e-3."""
+    system = hcm.FreudensteinSystem(PSI[:n], PHI[:n])
+    aux = hcm.Aux(hcm.parse_aux(hcm.DEFAULT_AUX[n], n), n)
+    rng = np.random.default_rng(n)
+    x0 = np.column_stack([rng.uniform(-3, 3, (6, 3)), rng.uniform(0, 2 * math.pi, (6, n - 3))])
+    shifted = hcm.Aux([hcm.AuxTerm(1.0, i, 0, 0.0, hcm.VARS[i]) for i in range(n)], n, shift=x0)
+    cases = [(aux, np.ones((1, n)), [1.0]), (aux, np.ones((12, n)), hcm.fan()),
+             (shifted, x0, np.exp(1j * rng.uniform(0.05, math.pi - 0.05, 6)))]
+    seen = set()
+    for a, xi, gam in cases:
+        r = {tr: hcm.continuation(system, a, xi, gam, dt=1e-3, tracker=tr) for tr in hcm.TRACKERS}
+        c, ref = r['compiled'], r['numpy']
+        assert c.status == ref.status
+        seen.update(c.status)
+        assert np.array_equal(c.t_reached, ref.t_reached)
+        fin = np.isfinite(ref.x).all(axis=1)
+        assert np.array_equal(fin, np.isfinite(c.x).all(axis=1))
+        assert np.allclose(c.x[fin], ref.x[fin], rtol=1e-9, atol=1e-9), np.max(np.abs(c.x[fin] - ref.x[fin]))
+        lost = [i for i, s in enumerate(ref.status) if s == 'lost']
+        assert np.allclose(c.path_residual[lost], ref.path_residual[lost], rtol=1e-6)
+    assert {'lost', 'real'} <= seen, seen
+    with pytest.raises(ParameterError, match="'tracker'"):
+        hcm.continuation(system, aux, np.ones((1, n)), [1.0], tracker='fortran')

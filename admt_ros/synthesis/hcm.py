@@ -1,4 +1,4 @@
-"""Newton homotopy continuation (Newton-HCM) for 4 and 5 precision points (pure numpy).
+"""Newton homotopy continuation (Newton-HCM) for 4 and 5 precision points.
 
 Unknowns ``x = [k1, k2, k3, psi0]`` (4 points, Eq. 18) or ``[k1, k2, k3, psi0, phi0]``
 (5 points, Eq. 20).  The target system is
@@ -20,8 +20,10 @@ almost every theta the path has no singular point on 0 <= t < 1, so fixed t step
 The default runs a fan of thetas in (0, pi) at once (theta and -theta give conjugate
 paths) and keeps the end points that are real.
 
-Many paths run at once as a batch: the Jacobians are stacked (M, n, n) arrays solved by
-``numpy.linalg.solve``; finished or failed paths leave the active set.
+The paths are tracked by a compiled kernel, one after the other (:mod:`.hcm_kernels`). The
+reference tracker (``tracker='numpy'``) runs them at once as a batch: the Jacobians are stacked
+(M, n, n) arrays solved by ``numpy.linalg.solve``; finished or failed paths leave the active
+set. Both give the same paths up to rounding (test_synthesis_hcm).
 
 A path whose corrector cannot keep ``|H| <= path_tol`` (a fold or a singular Jacobian),
 that runs to infinity, or whose end point is not real or does not satisfy
@@ -208,8 +210,8 @@ class PathResult:
     steps: int
 
 
-def _track(H, x, rows, t0: float, dt: float, path_tol: float, corrector_tol: float, max_corrector: int,
-           big: float, tight: float = 1e-6):
+def _track_numpy(H, x, rows, t0: float, dt: float, path_tol: float, corrector_tol: float, max_corrector: int,
+                 big: float, tight: float = 1e-6):
     """Fixed-step predictor-corrector from t0 to 1 for the rows ``rows`` (x solved at t0).
 
     One evaluation per step: at the predicted point x_p(t1) the Newton correction and the
@@ -264,6 +266,31 @@ def _track(H, x, rows, t0: float, dt: float, path_tol: float, corrector_tol: flo
     return x, rows, lost
 
 
+def _track_compiled(system, aux, g, x, rows, t0: float, dt: float, path_tol: float, max_corrector: int,
+                    big: float, tight: float = 1e-6):
+    """:func:`_track_numpy`, compiled (:func:`admt_ros.synthesis.hcm_kernels.track_rows`): the same
+    return values. ``g`` (M,): the gamma of every row of the homotopy (real or complex, as x)."""
+    from . import hcm_kernels as HK
+    rows = np.asarray(rows, dtype=int)
+    if rows.size == 0:
+        return x, rows, []
+    x = np.ascontiguousarray(x)
+    shifts = (np.zeros((rows.size, system.n)) if aux.shift is None
+              else np.ascontiguousarray(aux.shift[rows], dtype=float))
+    gam = np.ascontiguousarray(np.asarray(g)[rows], dtype=x.dtype)
+    x_end, status, t_good, x_good, residual = HK.track_rows(
+        x, gam, shifts, float(t0), float(dt), system.psi, system.phi, aux.sign.astype(float),
+        aux.var.astype(np.int64), aux.kind.astype(np.int64), aux.const.astype(float), float(path_tol), float(tight),
+        int(max_corrector), float(big))
+    lost = [(int(rows[k]), float(t_good[k]), x_good[k].copy(), float(residual[k]),
+             'diverged' if status[k] == HK.DIVERGED else 'lost') for k in np.nonzero(status != HK.TRACKED)[0]]
+    ok = status == HK.TRACKED
+    return x_end[ok], rows[ok], lost
+
+
+TRACKERS = ('compiled', 'numpy')
+
+
 def _solve2(A, b1, b2):
     """A^{-1} [b1, b2] batched, (M, n, 2)."""
     B = np.stack([b1, b2], axis=-1)
@@ -282,13 +309,18 @@ def _solve2(A, b1, b2):
 def continuation(system: FreudensteinSystem, aux: Aux, x_init, gammas=1.0, dt: float = 1e-4,
                  tol: float = 1e-10, path_tol: float = 1e-6, corrector_tol: float = 1e-12,
                  max_corrector: int = 4, imag_tol: float = 1e-7, big: float = 1e8,
-                 refine: int = 2, refine_steps: int = 40000) -> PathResult:
+                 refine: int = 2, refine_steps: int = 40000, tracker: str = 'compiled') -> PathResult:
     """Track H(x, t) = t F + gamma (1 - t) G from t = 0 to 1 for every row of x_init.
 
     Row i first solves G(x) = 0 by Newton from x_init[i] (the t = 0 system, Eq. 4).
     A path that loses track is re-tracked from its last good point with dt / 10, up to
     ``refine`` times (if that costs at most ``refine_steps`` steps); a path that still
-    fails is reported as lost (or diverged), with its residual."""
+    fails is reported as lost (or diverged), with its residual.
+
+    ``tracker``: 'compiled' (numba, one path at a time) or 'numpy' (all paths as one batch, the
+    reference the compiled one is tested against)."""
+    if tracker not in TRACKERS:
+        raise ParameterError('tracker', f"must be one of {', '.join(TRACKERS)} (got {tracker!r})")
     x_init = np.atleast_2d(np.asarray(x_init, float))
     M, n = x_init.shape
     gam = np.broadcast_to(np.asarray(gammas, complex), (M,)).copy()
@@ -309,11 +341,15 @@ def continuation(system: FreudensteinSystem, aux: Aux, x_init, gammas=1.0, dt: f
         gg = g[rows]
         return t * F + (1 - t) * gg * G, t * J + (1 - t) * gg[..., None] * JG, F - gg * G
 
+    def track(xa, rows, t0, h):
+        if tracker == 'numpy':
+            return _track_numpy(H, xa, rows, t0, h, path_tol, corrector_tol, max_corrector, big)
+        return _track_compiled(system, aux, g[:, 0], xa, rows, t0, h, path_tol, max_corrector, big)
+
     done_rows, done_x = [], []
     with np.errstate(invalid='ignore', over='ignore', divide='ignore'):
         rows = np.nonzero(started)[0]
-        xe, rows_ok, lost = _track(H, x_all[rows].copy(), rows, 0.0, dt, path_tol, corrector_tol,
-                                   max_corrector, big)
+        xe, rows_ok, lost = track(x_all[rows].copy(), rows, 0.0, dt)
         done_rows += list(rows_ok)
         done_x += list(xe)
         for row, tg, xg, r, kind in lost:
@@ -321,8 +357,7 @@ def continuation(system: FreudensteinSystem, aux: Aux, x_init, gammas=1.0, dt: f
             while kind == 'lost' and level < refine and (1.0 - tg) / (h / 10) <= refine_steps:
                 h /= 10
                 level += 1
-                xe1, rows1, lost1 = _track(H, xg[None, :].copy(), np.array([row]), tg, h, path_tol,
-                                           corrector_tol, max_corrector, big)
+                xe1, rows1, lost1 = track(xg[None, :].copy(), np.array([row]), tg, h)
                 if rows1.size:
                     done_rows.append(row)
                     done_x.append(xe1[0])
