@@ -5,7 +5,8 @@ fixed-step Euler predictor along the tangent, the same Newton corrector from the
 the same extra corrector iterations where the predicted residual exceeds ``tight``, and the same
 tests for a lost or diverged path. The paths of a homotopy are independent, so tracking them one
 after the other gives what the batched numpy tracker gives; only the linear solves differ
-(Gaussian elimination with partial pivoting here, LAPACK's ``gesv`` there), by rounding.
+(:mod:`admt_ros.models.small_lu`'s elimination with partial pivoting here, LAPACK's ``gesv``
+there), by rounding.
 test_synthesis_hcm checks the two against each other.
 
 Why: the numpy tracker spends its time in numpy's per-call overhead on (12, 5, 5) arrays, about
@@ -22,6 +23,7 @@ import math
 import numpy as np
 
 from ..core.jit import njit
+from ..models.small_lu import lu_factor_into, lu_solve_into
 
 TRACKED, LOST, DIVERGED = 0, 1, 2
 
@@ -62,40 +64,16 @@ def _evaluate(x, t, g, psi, phi, sign, var, kind, const, shift, Hv, Hx, Ht):
 
 
 @njit(cache=True)
-def _solve_into(A, B, X):
-    """X = A^{-1} B for a small square A and B of one or more columns (Gaussian elimination with
-    partial pivoting, on copies); an exactly singular A gives NaN, as hcm._solve does."""
-    n = A.shape[0]
-    m = B.shape[1]
-    LU = A.copy()
-    R = B.copy()
-    for k in range(n):
-        p = k
-        big = abs(LU[k, k])
-        for i in range(k + 1, n):
-            if abs(LU[i, k]) > big:
-                big = abs(LU[i, k])
-                p = i
-        if big == 0.0:
-            X[:, :] = np.nan
-            return
-        if p != k:
-            for j in range(n):
-                LU[k, j], LU[p, j] = LU[p, j], LU[k, j]
-            for j in range(m):
-                R[k, j], R[p, j] = R[p, j], R[k, j]
-        for i in range(k + 1, n):
-            f = LU[i, k] / LU[k, k]
-            for j in range(k + 1, n):
-                LU[i, j] -= f * LU[k, j]
-            for j in range(m):
-                R[i, j] -= f * R[k, j]
-    for j in range(m):
-        for i in range(n - 1, -1, -1):
-            acc = R[i, j]
-            for q in range(i + 1, n):
-                acc -= LU[i, q] * X[q, j]
-            X[i, j] = acc / LU[i, i]
+def _solve_into(A, B, X, LU, piv):
+    """X = A^{-1} B for a small square A and B of one or more columns (small_lu's elimination
+    with partial pivoting, on the work array LU); a singular or non-finite A gives NaN, as
+    hcm._solve does for a singular one."""
+    LU[:, :] = A
+    if not lu_factor_into(LU, piv):
+        X[:, :] = np.nan
+        return
+    for j in range(B.shape[1]):
+        lu_solve_into(LU, piv, B[:, j], X[:, j])
 
 
 @njit(cache=True)
@@ -141,6 +119,8 @@ def track_rows(X, gam, shifts, t0, dt, psi, phi, sign, var, kind, const, path_to
     D = np.empty((n, 2), X.dtype)
     B1 = np.empty((n, 1), X.dtype)
     D1 = np.empty((n, 1), X.dtype)
+    LU = np.empty((n, n), X.dtype)
+    piv = np.empty(n, np.int64)
     for r in range(M):
         g = gam[r]
         sh = shifts[r]
@@ -150,7 +130,7 @@ def track_rows(X, gam, shifts, t0, dt, psi, phi, sign, var, kind, const, path_to
         _evaluate(x, t0, g, psi, phi, sign, var, kind, const, sh, Hv, Hx, Ht)
         B[:, 0] = Hv
         B[:, 1] = Ht
-        _solve_into(Hx, B, D)
+        _solve_into(Hx, B, D, LU, piv)
         x = x - D[:, 0]
         xp = x - dt * D[:, 1]
         for j in range(1, nsteps + 1):
@@ -161,7 +141,7 @@ def track_rows(X, gam, shifts, t0, dt, psi, phi, sign, var, kind, const, path_to
             need = not (res <= tight)
             while need and it < max_corrector:      # extra Newton iterations, only where needed
                 B1[:, 0] = Hv
-                _solve_into(Hx, B1, D1)
+                _solve_into(Hx, B1, D1, LU, piv)
                 xp = xp - D1[:, 0]
                 _evaluate(xp, t1, g, psi, phi, sign, var, kind, const, sh, Hv, Hx, Ht)
                 res = _inf_norm(Hv)
@@ -181,7 +161,7 @@ def track_rows(X, gam, shifts, t0, dt, psi, phi, sign, var, kind, const, path_to
                 break
             B[:, 0] = Hv
             B[:, 1] = Ht
-            _solve_into(Hx, B, D)
+            _solve_into(Hx, B, D, LU, piv)
             x = xp - D[:, 0]                        # Newton correction at t1
             nxt = min(t0 + (j + 1) * dt, 1.0) - t1
             xp = x - nxt * D[:, 1]                  # Euler predictor to t1 + dt
