@@ -279,9 +279,9 @@ def _track_compiled(system, aux, g, x, rows, t0: float, dt: float, path_tol: flo
               else np.ascontiguousarray(aux.shift[rows], dtype=float))
     gam = np.ascontiguousarray(np.asarray(g)[rows], dtype=x.dtype)
     x_end, status, t_good, x_good, residual = HK.track_rows(
-        x, gam, shifts, float(t0), float(dt), system.psi, system.phi, aux.sign.astype(float),
-        aux.var.astype(np.int64), aux.kind.astype(np.int64), aux.const.astype(float), float(path_tol), float(tight),
-        int(max_corrector), float(big))
+        x, gam, shifts, float(t0), float(dt), np.ascontiguousarray(system.psi), np.ascontiguousarray(system.phi),
+        aux.sign.astype(float), aux.var.astype(np.int64), aux.kind.astype(np.int64), aux.const.astype(float),
+        float(path_tol), float(tight), int(max_corrector), float(big))
     lost = [(int(rows[k]), float(t_good[k]), x_good[k].copy(), float(residual[k]),
              'diverged' if status[k] == HK.DIVERGED else 'lost') for k in np.nonzero(status != HK.TRACKED)[0]]
     ok = status == HK.TRACKED
