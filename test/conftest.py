@@ -45,6 +45,23 @@ def _destroy_nodes_left_by_the_test():
             pass
 
 
+@pytest.fixture(autouse=True)
+def _restore_environ():
+    """The process environment as the test found it. distributed's LocalCluster writes
+    OMP_NUM_THREADS=1, OPENBLAS_NUM_THREADS=1, MKL_NUM_THREADS=1, MALLOC_TRIM_THRESHOLD_ and
+    PYTHONHASHSEED into its parent's os.environ to pass them to its workers, and leaves them there
+    (test_sweep's Dask test). Every later subprocess of that pytest worker inherited them: the
+    colcon workspace's environment (test/ros2_ws.py) took them in, its launched train plant ran
+    OpenBLAS on one thread while the same run in the worker's own process used two, and their
+    matrix exponentials, and so the recorded states, differed in the last bits
+    (test_ros2_tools' launch test failed once so)."""
+    before = dict(os.environ)
+    yield
+    if dict(os.environ) != before:
+        os.environ.clear()
+        os.environ.update(before)
+
+
 @pytest.fixture
 def ros_domain():
     """Hold a fresh ROS_DOMAIN_ID (lock-file pool) for the test; yields the id."""
