@@ -210,6 +210,22 @@ def _time_cmd(code: str) -> float:
     return time.perf_counter() - t
 
 
+def bytecode_state() -> dict:
+    """Whether the node processes measured load the package's compiled bytecode: with
+    PYTHONDONTWRITEBYTECODE set and no __pycache__ written, every node compiles the modules it
+    imports at each start (0.1-0.25 s more to the first step here, A/B of 2026-12-24)."""
+    import importlib.util
+    mods = ('admt_ros.ros.plant_node', 'admt_ros.ros.controller_node', 'admt_ros.harness', 'admt_ros.models.continuum')
+    stale = []
+    for m in mods:
+        src = importlib.util.find_spec(m).origin
+        pyc = importlib.util.cache_from_source(src)
+        if not (os.path.exists(pyc) and os.path.getmtime(pyc) >= os.path.getmtime(src)):
+            stale.append(m)
+    return {'dont_write_bytecode': bool(os.environ.get('PYTHONDONTWRITEBYTECODE')),
+            'modules_without_current_pyc': stale}
+
+
 def startup(reps: int, gates=('on',)) -> dict:
     parts = {
         'python_bare_s': 'pass',
@@ -256,6 +272,11 @@ def startup(reps: int, gates=('on',)) -> dict:
             out['timeline' + tag + '_median_s'] = {k: round(statistics.median(r[k] for r in runs if k in r), 3)
                                                    for k in runs[0]}
     out['goal_run_to_first_step_s'] = 1.5
+    out['bytecode'] = bc = bytecode_state()
+    if bc['modules_without_current_pyc']:
+        print(f"bench_graph: start-up measured without current bytecode for {', '.join(bc['modules_without_current_pyc'])}"
+              f"{' (PYTHONDONTWRITEBYTECODE is set)' if bc['dont_write_bytecode'] else ''}: each node compiled them "
+              'at its start (python -m compileall admt_ros first)', file=sys.stderr)
     out['startup_definition'] = ('run_two_nodes_to_first_step_s: `admt-ros run continuum_circle_smbsc --json` as a '
                                  "process, its start to the plant's first step: the `startup_s` of run --json")
     return out
