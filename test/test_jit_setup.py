@@ -55,7 +55,7 @@ def test_the_prr3_model_steps_with_its_lapack_calls():
 def test_warmup_compiles_the_batch_options_no_scenario_selects():
     """`admt-ros warmup` (no names) also compiles what the reproduce commands call beyond the
     scenarios: the continuum's rk4 integrator, the four-bar's run, the train's block runs, the
-    3PRR's forward kinematics and the synthesis's path tracker (real and complex homotopies)."""
+    3PRR's forward kinematics and the synthesis's path tracker (one complex version for every homotopy)."""
     from admt_ros import warmup_cli
     from admt_ros.models import continuum_kernels as CK, fourbar_core as FC, prr3_kernels as PK, train_mbs as TM
     from admt_ros.synthesis import hcm_kernels as HK
@@ -63,4 +63,4 @@ def test_warmup_compiles_the_batch_options_no_scenario_selects():
     for f in (CK.rk4_bounded_advance, FC.run_profile, TM._run_block_linear, TM._run_block_nl, PK.project,
               HK.track_rows):
         assert f.signatures, f.__name__
-    assert {str(sig[0].dtype) for sig in HK.track_rows.signatures} >= {'float64', 'complex128'}
+    assert {str(sig[0].dtype) for sig in HK.track_rows.signatures} == {'complex128'}    # real homotopies too

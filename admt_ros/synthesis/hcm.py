@@ -274,10 +274,13 @@ def _track_compiled(system, aux, g, x, rows, t0: float, dt: float, path_tol: flo
     rows = np.asarray(rows, dtype=int)
     if rows.size == 0:
         return x, rows, []
-    x = np.ascontiguousarray(x)
+    real = not np.iscomplexobj(x)
+    # one compiled version, complex: a real homotopy's values have zero imaginary parts, and
+    # complex products, quotients, cos and sin of them give the real parts a real computation gives
+    x = np.ascontiguousarray(x, dtype=complex)
     shifts = (np.zeros((rows.size, system.n)) if aux.shift is None
               else np.ascontiguousarray(aux.shift[rows], dtype=float))
-    gam = np.ascontiguousarray(np.asarray(g)[rows], dtype=x.dtype)
+    gam = np.ascontiguousarray(np.asarray(g)[rows], dtype=complex)
     x_end, status, t_good, x_good, residual = HK.track_rows(
         x, gam, shifts, float(t0), float(dt), np.ascontiguousarray(system.psi), np.ascontiguousarray(system.phi),
         aux.sign.astype(float), aux.var.astype(np.int64), aux.kind.astype(np.int64), aux.const.astype(float),
@@ -285,6 +288,9 @@ def _track_compiled(system, aux, g, x, rows, t0: float, dt: float, path_tol: flo
     lost = [(int(rows[k]), float(t_good[k]), x_good[k].copy(), float(residual[k]),
              'diverged' if status[k] == HK.DIVERGED else 'lost') for k in np.nonzero(status != HK.TRACKED)[0]]
     ok = status == HK.TRACKED
+    if real:
+        x_end = x_end.real.copy()
+        lost = [(r, t, xg.real.copy(), res, kind) for r, t, xg, res, kind in lost]
     return x_end[ok], rows[ok], lost
 
 

@@ -18,6 +18,7 @@ singular Jacobian), 2 diverged (|x| above ``big``, or not finite).
 """
 from __future__ import annotations
 
+import cmath
 import math
 
 import numpy as np
@@ -36,20 +37,20 @@ def _evaluate(x, t, g, psi, phi, sign, var, kind, const, shift, Hv, Hx, Ht):
     for i in range(n):
         a = psi[i] + p0
         b = phi[i] + (x[4] if n == 5 else 0.0)
-        ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+        ca, sa, cb, sb = cmath.cos(a), cmath.sin(a), cmath.cos(b), cmath.sin(b)
         c = ca * cb + sa * sb
         s = sa * cb - ca * sb
         F = k1 + k2 * cb - k3 * ca - c
         v = x[var[i]]
         if kind[i] == 0:
             G0 = v
-            dG = v * 0.0 + 1.0
+            dG = 1.0 + 0.0j
         elif kind[i] == 1:
-            G0 = np.cos(v)
-            dG = -np.sin(v)
+            G0 = cmath.cos(v)
+            dG = -cmath.sin(v)
         else:
-            G0 = np.sin(v)
-            dG = np.cos(v)
+            G0 = cmath.sin(v)
+            dG = cmath.cos(v)
         G = sign[i] * G0 + const[i] - shift[i]
         w = (1 - t) * g
         Hv[i] = t * F + w * G
@@ -100,8 +101,8 @@ def _bounded(x, big):
 def track_rows(X, gam, shifts, t0, dt, psi, phi, sign, var, kind, const, path_tol, tight, max_corrector, big):
     """Track every row of X (solved at t0) from t0 to 1 with the fixed step dt.
 
-    X (M, n), gam (M,) and shifts (M, n) share one dtype (float64 for a real homotopy, complex128
-    otherwise). Returns (x_end (M, n), status (M,), t_good (M,), x_good (M, n), residual (M,)):
+    X (M, n) and gam (M,) are complex128 (a real homotopy's too, with zero imaginary parts: one
+    compiled version instead of two, 5-6 s less to compile), shifts (M, n) float64. Returns (x_end (M, n), status (M,), t_good (M,), x_good (M, n), residual (M,)):
     for a lost or diverged row, the last good t and x and the residual where it failed."""
     M, n = X.shape
     x_end = X.copy()
