@@ -66,10 +66,9 @@ def warm_up_batch_options() -> list[str]:
     q = robot.inverse_kinematics(0.35, 0.0, 0.2)
     robot.forward_kinematics(q[9:12], guess=q)
     from .synthesis import freudenstein as fr
-    from .synthesis import hcm                                  # synth: the path tracker (complex, real homotopies too)
+    from .synthesis import hcm              # synth: the path tracker (one complex version, real homotopies too)
     system = hcm.FreudensteinSystem(np.radians(fr.PAPER_PSI_DEG[:4]), np.radians(fr.PAPER_PHI_DEG[:4]))
     aux = hcm.Aux(hcm.parse_aux(hcm.DEFAULT_AUX[4], 4), 4)
-    hcm.continuation(system, aux, np.ones((1, 4)), [1.0], dt=0.25)
     hcm.continuation(system, aux, np.ones((2, 4)), hcm.fan(2), dt=0.25)
     return ['continuum integrator rk4', 'four-bar batch run', 'train block runs (track-following, creep)',
             '3PRR forward kinematics', 'synthesis path tracker']

@@ -257,6 +257,7 @@ def warm(scenario: str) -> dict:
         'reference': lambda: r(s.dt),
         'JointStateCodec.decode': lambda: js.decode(data),
         'JointStateCodec.encode': lambda: js.encode(1_000_000, q, qd, eff),
+        'JointStateCodec.stamped': lambda: js.stamped(1_000_000),
         'JointStateCodec.finite': js.finite,
     }
     out = {}
@@ -339,7 +340,7 @@ def main() -> int:
     # its few lines of Python around the kernel)
     pairs = {'model.step_into': 'plant:PlantNode._advance', 'law.compute': 'controller:law.compute',
              'JointStateCodec.decode': 'plant:JointStateCodec.decode',
-             'JointStateCodec.encode': 'plant:JointStateCodec.encode',
+             'JointStateCodec.stamped': 'plant:JointStateCodec.stamped',   # the state's bytes (after step_into)
              'JointStateCodec.finite': 'plant:JointStateCodec.finite'}
     cold = {k: inside[v] / w[k] for k, v in pairs.items() if v in inside and w.get(k)}
     print(json.dumps({'benchmark': 'step_path', 'scenario': a.scenario, 'cores': os.cpu_count(),

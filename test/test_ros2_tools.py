@@ -82,8 +82,8 @@ def test_launch_every_plant_kind_equals_admt_ros_run(ros2_ws, tmp_path, names):
             elif name == 'continuum_circle_smbsc':
                 cmd, dur = f'{doc_first} record:={a}', m_first.group(1)
             pa = ros2_ws.start(cmd, da, tmp_path / f'{name}_l.log')
-            # the run's domain, held here: the pool's lock files are this process's, so a domain
-            # drawn by the run itself could be one this test holds for a launch
+            # the run's own domain, held here and passed: without --domain-id `admt-ros run` takes
+            # $ROS_DOMAIN_ID, which ros_domain() has just set to this launch's domain
             runs.append((name, dur, a, tmp_path / f'{name}_run', pa, stack.enter_context(ros_domain())))
         try:
             for name, dur, a, b, pa, db in runs:        # meanwhile, in this process

@@ -22,12 +22,10 @@ def main() -> int:
     from admt_ros.models.prr3 import Prr3Robot
     robot = Prr3Robot()
     q = robot.inverse_kinematics(0.35, 0.0, 0.2)
-    K.constraints(q, robot.prm)
     K.paper_constraints(q, robot.prm)
     K.paper_jacobian(q, robot.prm)
     K.jacobian(q, q, robot.prm, False)
     K.jacobian(q, np.zeros(12), robot.prm, True)
-    robot.forward_kinematics(q[9:12], guess=q + 0.01)
     arm = C.ContinuumArm()
     x = np.r_[arm.initial_state()]
     C.rk4_advance(0.0, x, np.zeros(8), 1e-3, 1, arm._dist, arm._ton, arm._toff, *arm._arr, arm._g, arm._damp)

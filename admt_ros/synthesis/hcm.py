@@ -289,7 +289,7 @@ def _track_compiled(system, aux, g, x, rows, t0: float, dt: float, path_tol: flo
              'diverged' if status[k] == HK.DIVERGED else 'lost') for k in np.nonzero(status != HK.TRACKED)[0]]
     ok = status == HK.TRACKED
     if real:
-        x_end = x_end.real.copy()
+        x_end = x_end.real
         lost = [(r, t, xg.real.copy(), res, kind) for r, t, xg, res, kind in lost]
     return x_end[ok], rows[ok], lost
 

@@ -102,8 +102,10 @@ def track_rows(X, gam, shifts, t0, dt, psi, phi, sign, var, kind, const, path_to
     """Track every row of X (solved at t0) from t0 to 1 with the fixed step dt.
 
     X (M, n) and gam (M,) are complex128 (a real homotopy's too, with zero imaginary parts: one
-    compiled version instead of two, 5-6 s less to compile), shifts (M, n) float64. Returns (x_end (M, n), status (M,), t_good (M,), x_good (M, n), residual (M,)):
-    for a lost or diverged row, the last good t and x and the residual where it failed."""
+    compiled version instead of two, 5-6 s less to compile), shifts (M, n) float64.
+    Returns (x_end (M, n), status (M,), t_good (M,), x_good (M, n), residual (M,)): x_end for a
+    tracked row; for a lost or diverged one, the last good t and x and the residual where it
+    failed."""
     M, n = X.shape
     x_end = X.copy()
     x_good = X.copy()
@@ -166,7 +168,6 @@ def track_rows(X, gam, shifts, t0, dt, psi, phi, sign, var, kind, const, path_to
             x = xp - D[:, 0]                        # Newton correction at t1
             nxt = min(t0 + (j + 1) * dt, 1.0) - t1
             xp = x - nxt * D[:, 1]                  # Euler predictor to t1 + dt
-        x_end[r] = x if status[r] == TRACKED else xg
         if status[r] == TRACKED:
-            t_good[r] = tg
+            x_end[r] = x
     return x_end, status, t_good, x_good, residual
